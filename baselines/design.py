@@ -25,7 +25,7 @@ from typing import Any
 import control
 import numpy as np
 
-from rip_gym.dynamics import OUTPUT_MATRIX, linearize, paper_linear_model
+from rip_gym.dynamics import OUTPUT_MATRIX, paper_linear_model, rigid_body_linearization
 from rip_gym.params import QubeServo2Params
 
 __all__ = [
@@ -99,18 +99,22 @@ class EIDLQRDesign:
 
 
 def linear_model(
-    params: QubeServo2Params, *, printed: bool = False
+    params: QubeServo2Params, *, printed: bool = False, include_damping: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The linear model (A, B, C) a controller is designed on.
 
     Parameters
     ----------
     params : QubeServo2Params
-        The controller's model parameters (nominal or perturbed). Friction, cable and dead-band are
-        left out, as in the paper's model: the EID is what accounts for them.
+        The controller's model parameters (nominal or perturbed). Coulomb friction, cable and
+        dead-band are always left out, as in the paper's model: the EID is what accounts for them.
     printed : bool
         True for eq. (7) exactly as printed (wrong gravity signs; PAPER-NOTES item 3), kept to
         reproduce the paper's gains. False (default) for the corrected model.
+    include_damping : bool
+        Add the known viscous damping of ``params`` to the corrected model
+        (:func:`rip_gym.dynamics.rigid_body_linearization`); the paper designs without it
+        (default). Not available with ``printed``.
 
     Returns
     -------
@@ -118,10 +122,14 @@ def linear_model(
     """
     if not isinstance(params, QubeServo2Params):
         raise ValueError(f"params: expected QubeServo2Params, got {params!r}")
+    if not isinstance(include_damping, (bool, np.bool_)):
+        raise ValueError(f"include_damping: expected True or False, got {include_damping!r}")
+    if printed and include_damping:
+        raise ValueError("include_damping: the printed eq. (7) has no damping terms; use printed=False")
     if printed:
         a, b = paper_linear_model(params)
     else:
-        a, b = linearize(params.without_effects())
+        a, b = rigid_body_linearization(params, include_damping=bool(include_damping))
     return a, b, OUTPUT_MATRIX.copy()
 
 
@@ -300,6 +308,7 @@ def design_eid_lqr(
     observer_poles: Sequence[float] = DESIGN_OBSERVER_POLES,
     tau: float = PAPER_TAU,
     printed_model: bool = False,
+    include_damping: bool = False,
     check_theorems: bool = True,
 ) -> EIDLQRDesign:
     """Design K, L and tau for the EID-LQR controller on ``params``' linear model.
@@ -313,6 +322,10 @@ def design_eid_lqr(
     tau : EID filter time constant [s], > 0.
     printed_model : bool
         Design on the paper's printed (wrong) eq. (7), to reproduce its gains.
+    include_damping : bool
+        Design on the corrected model with the known viscous damping of ``params`` (the arm's
+        ``arm_damping`` and the pendulum's ``pendulum_damping``); the paper's design leaves it out
+        (default) and relies on the EID for it.
     check_theorems : bool
         Require A_e = A - B K Hurwitz (Theorem 2) and A_d of eq. (22) Hurwitz (Theorem 1).
 
@@ -322,7 +335,7 @@ def design_eid_lqr(
         Uncontrollable or unobservable model, tau <= 0, or (with ``check_theorems``) A_e or A_d
         not Hurwitz; the message gives the offending eigenvalue.
     """
-    a, b, c = linear_model(params, printed=printed_model)
+    a, b, c = linear_model(params, printed=printed_model, include_damping=include_damping)
     tau = _check_tau(tau)
     k = lqr_gain(a, b, Q, R)
     gain = observer_gain(a, c, observer_poles)

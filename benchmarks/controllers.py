@@ -4,7 +4,7 @@ Measures, in one run:
 
 * one ``predict`` of each policy on a single observation [us] (budget 20 us; the 1 kHz loop
   leaves 1,000 us per step),
-* a 20 s closed-loop episode of ``rip_gym/RIPTrack-v0`` at 1 kHz with EID-LQR [s] (budget 1 s),
+* a 20 s closed-loop episode of ``rip_gym/RIPTrack-v1`` at 1 kHz with EID-LQR [s] (budget 1 s),
 * ``python -m experiments.table2`` with its defaults, as a subprocess [s] (budget 30 s).
 
 Usage: ``python benchmarks/controllers.py [--repeats 3] [--skip-table2]``
@@ -39,7 +39,7 @@ def step_time_us(policy: object, observation: np.ndarray, steps: int = 20_000) -
 
 def closed_loop_seconds(seed: int = 0) -> float:
     """Wall time of one 20 s RIPTrack episode at 1 kHz under EID-LQR (env + controller)."""
-    env = gym.make("rip_gym/RIPTrack-v0")
+    env = gym.make("rip_gym/RIPTrack-v1")
     policy = EIDLQRPolicy.from_env(env)
     observation, _ = env.reset(seed=seed)
     state = None
@@ -72,9 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1, got {args.repeats}")
 
-    env = gym.make("rip_gym/RIPTrack-v0")
+    env = gym.make("rip_gym/RIPTrack-v1")
     observation, _ = env.reset(seed=0)
-    swing_env = gym.make("rip_gym/RIPSwingUp-v0")
+    swing_env = gym.make("rip_gym/RIPSwingUp-v1")
     swing_observation, _ = swing_env.reset(seed=0)
     policies = {
         "PD": (PDPolicy.from_env(env), observation),

@@ -1,7 +1,7 @@
 """Env steps per second of rip_gym against Gymnasium's own envs, measured in the same run.
 
-Single env: ``gym.make("rip_gym/RIPTrack-v0")`` (1 kHz, one RK4 step per env step) against
-``gym.make("Pendulum-v1")``. Vector env: ``gym.make_vec("rip_gym/RIPTrack-v0", num_envs=N,
+Single env: ``gym.make("rip_gym/RIPTrack-v1")`` (1 kHz, one RK4 step per env step) against
+``gym.make("Pendulum-v1")``. Vector env: ``gym.make_vec("rip_gym/RIPTrack-v1", num_envs=N,
 vectorization_mode="vector_entry_point")`` against Gymnasium's ``CartPoleVectorEnv`` at the same N.
 Both sides step uniformly random actions and reset when an episode ends. Each measurement is
 repeated, interleaving the envs, and the median is reported.
@@ -100,9 +100,9 @@ def main(argv: list[str] | None = None) -> int:
 
     rates: dict[str, list[float]] = {key: [] for key in ("rip", "pendulum", "rip_vec", "cartpole_vec")}
     for _ in range(args.repeats):  # interleaved, so drifts in machine load hit both sides
-        rates["rip"].append(single_env_rate("rip_gym/RIPTrack-v0", args.seconds))
+        rates["rip"].append(single_env_rate("rip_gym/RIPTrack-v1", args.seconds))
         rates["pendulum"].append(single_env_rate("Pendulum-v1", args.seconds))
-        rates["rip_vec"].append(vector_env_rate("rip_gym/RIPTrack-v0", args.num_envs, args.seconds))
+        rates["rip_vec"].append(vector_env_rate("rip_gym/RIPTrack-v1", args.num_envs, args.seconds))
         rates["cartpole_vec"].append(vector_env_rate("CartPole-v1", args.num_envs, args.seconds))
     median = {key: statistics.median(values) for key, values in rates.items()}
     ratios = {
@@ -115,9 +115,9 @@ def main(argv: list[str] | None = None) -> int:
           f" {os.cpu_count()} CPUs, single-threaded")
     print(f"median of {args.repeats} x {args.seconds:g} s, random actions")
     print(f"{'env':<46}{'env steps/s':>14}")
-    print(f"{'rip_gym/RIPTrack-v0 (gym.make)':<46}{median['rip']:>14,.0f}")
+    print(f"{'rip_gym/RIPTrack-v1 (gym.make)':<46}{median['rip']:>14,.0f}")
     print(f"{'Pendulum-v1 (gym.make)':<46}{median['pendulum']:>14,.0f}")
-    print(f"{f'rip_gym/RIPTrack-v0 vector, N = {args.num_envs}':<46}{median['rip_vec']:>14,.0f}")
+    print(f"{f'rip_gym/RIPTrack-v1 vector, N = {args.num_envs}':<46}{median['rip_vec']:>14,.0f}")
     print(f"{f'CartPole-v1 vector, N = {args.num_envs}':<46}{median['cartpole_vec']:>14,.0f}")
     failed = False
     for name, ratio in ratios.items():

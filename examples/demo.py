@@ -1,7 +1,7 @@
 """Demonstration: run one episode of each rip_gym env under the paper's controller and draw it.
 
-RIPTrack-v0 is run with the EID-LQR controller of :mod:`baselines` (designed on the corrected
-model, reading only the observation); RIPSwingUp-v0 with the energy swing-up that hands over to
+RIPTrack-v1 is run with the EID-LQR controller of :mod:`baselines` (designed on the corrected
+model, reading only the observation); RIPSwingUp-v1 with the energy swing-up that hands over to
 the same EID-LQR at the catch.
 
 Writes ``OUT/demo.png`` (arm angle vs reference, pendulum angle and voltage over time),
@@ -123,8 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         frames = None
     results = {
-        "rip_gym/RIPTrack-v0": run_episode("rip_gym/RIPTrack-v0", args.scenario, args.seed, None),
-        "rip_gym/RIPSwingUp-v0": run_episode("rip_gym/RIPSwingUp-v0", args.scenario, args.seed, frames),
+        "rip_gym/RIPTrack-v1": run_episode("rip_gym/RIPTrack-v1", args.scenario, args.seed, None),
+        "rip_gym/RIPSwingUp-v1": run_episode("rip_gym/RIPSwingUp-v1", args.scenario, args.seed, frames),
     }
     plot(results, args.out / "demo.png")
     if frames:

@@ -4,7 +4,7 @@ Usage::
 
     python -m experiments.disturbance --out DIR [--seeds 0 1 2 3 4] [--duration 20]
 
-Protocol: that of :mod:`experiments.table2` (``rip_gym/RIPSwingUp-v0`` at 1 kHz, swing-up by
+Protocol: that of :mod:`experiments.table2` (``rip_gym/RIPSwingUp-v1`` at 1 kHz, swing-up by
 :class:`baselines.EnergySwingUpPolicy`, catch at ``|alpha| <= 0.349 rad``, then tracking of
 ``theta_d = 0.3 sin(t - t0)``) on the scenario ``"impulse"``: the nominal plant plus torque
 impulses of 0.02 N m for 10 ms on the pendulum at 9 s and 15 s (times from the episode start; the

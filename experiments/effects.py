@@ -3,22 +3,28 @@
 Usage::
 
     python -m experiments.effects --out DIR [--seeds 0 1 2] [--duration 20] [--variants ...]
+                                            [--preset rip_gym_v0]
 
-The ``"nominal"`` plant differs from the paper's own model (``"ideal"``) by several effects at
-once, and on it the paper's protocol gives results unlike the paper's (see the README). This
-experiment separates them: each *variant* is the ideal plant plus one effect at the value the
-nominal plant uses (:class:`rip_gym.QubeServo2Params`), then the nominal plant with all of them:
+A plant with several effects at once differs from the paper's own model (``"ideal"``) in ways
+no single number explains. This experiment separates them: each *variant* is the ideal plant
+plus one effect at the value a parameter preset (``--preset``, :meth:`rip_gym.QubeServo2Params.preset`)
+uses, then that preset's plant with all of them. With the default ``--preset rip_gym_v0`` (the
+plant of the v0 envs: Quanser's damping, assumed Coulomb friction and cable, the QUBE-Servo 3's
+dead-band) it shows which of those values contradict the hardware, the evidence for the current
+default (see the README):
 
 ======================  ==========================================================================
 ``ideal``               the paper's model: rigid bodies and DC motor, exact measurements
-``arm_damping``         + viscous arm damping D_r = 0.0015 N m s/rad (Quanser)
-``pendulum_damping``    + viscous pendulum damping D_p = 0.0005 N m s/rad (Quanser)
-``coulomb``             + Coulomb friction on the arm, 5e-4 N m (assumed)
-``cable``               + encoder-cable spring on the arm, 1e-3 N m/rad about 0.2 rad (assumed)
-``deadband``            + amplifier dead-band, 0.65 V (QUBE-Servo 3)
+``arm_damping``         + the preset's viscous arm damping D_r (rip_gym_v0: 0.0015 N m s/rad, Quanser)
+``pendulum_damping``    + the preset's viscous pendulum damping D_p (rip_gym_v0: 0.0005, Quanser)
+``coulomb``             + the preset's Coulomb friction on the arm (rip_gym_v0: 5e-4 N m, assumed)
+``cable``               + the preset's encoder-cable spring (rip_gym_v0: 1e-3 N m/rad, assumed)
+``deadband``            + the preset's amplifier dead-band (rip_gym_v0: 0.65 V, QUBE-Servo 3)
 ``quantization``        + 2048-count encoders
-``nominal``             all of the above (scenario ``"nominal"``)
+``nominal``             all of the above (scenario ``"nominal"`` on the preset)
 ======================  ==========================================================================
+
+A variant whose effect the preset does not have (its value is 0) equals ``ideal``.
 
 For every variant, cases 1-3 of :mod:`experiments.table2` (PD, LQR with observer, EID-LQR) run
 two protocols, one episode per seed and case, both with :func:`experiments.table2.run_job`. The
@@ -52,6 +58,7 @@ and ``effects.md``, the two tables (also printed).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -81,7 +88,7 @@ from experiments.table2 import (
     validate_seeds,
     validate_workers_and_start,
 )
-from rip_gym.dynamics import linearize
+from rip_gym.dynamics import plant_jacobian
 
 CASES = ("1", "2", "3")
 AFTER_CATCH_STATE = (0.0, 0.1, 0.0, 0.0)
@@ -91,33 +98,35 @@ PROTOCOLS = {"swing_up": None, "after_catch": AFTER_CATCH_STATE}
 
 @dataclass(frozen=True)
 class Variant:
-    """A plant: a scenario (which effects are on) and the parameter changes from nominal."""
+    """A plant: a scenario (which effects are on) and the parameter changes from a preset."""
 
     description: str
     scenario: rip_gym.Scenario
     changes: dict[str, float] = field(default_factory=dict)
     linearizable: bool = True
+    preset: str = "rip_gym_v0"
 
     @property
     def params(self) -> rip_gym.QubeServo2Params:
-        """The env's parameters: nominal with :attr:`changes`."""
-        return rip_gym.QubeServo2Params().replace(**self.changes)
+        """The env's parameters: the preset with :attr:`changes`."""
+        return rip_gym.QubeServo2Params.preset(self.preset).replace(**self.changes)
 
     def plant(self) -> rip_gym.QubeServo2Params:
         """The plant the env simulates (the scenario randomizes nothing here)."""
         return self.scenario.switch_effects(self.params)
 
 
-def _variants() -> dict[str, Variant]:
+def preset_variants(preset: str = "rip_gym_v0") -> dict[str, Variant]:
+    """The plants of the experiment for the effect sizes of ``preset``, in table order."""
     ideal = rip_gym.get_scenario("ideal")
-    nominal = rip_gym.QubeServo2Params()
+    nominal = rip_gym.QubeServo2Params.preset(preset)
     friction = ideal.replace(name="ideal+friction", friction=True)
     no_friction = {"arm_damping": 0.0, "pendulum_damping": 0.0, "arm_coulomb_friction": 0.0}
 
     def only(name: str) -> dict[str, float]:
         return {key: value for key, value in no_friction.items() if key != name}
 
-    return {
+    table = {
         "ideal": Variant("the paper's model", ideal),
         "arm_damping": Variant(
             f"+ arm viscous damping {nominal.arm_damping:g} N m s/rad",
@@ -151,10 +160,11 @@ def _variants() -> dict[str, Variant]:
         ),
         "nominal": Variant("all of the above", rip_gym.get_scenario("nominal"), linearizable=False),
     }
+    return {name: dataclasses.replace(variant, preset=preset) for name, variant in table.items()}
 
 
-VARIANTS = _variants()
-"""The plants of the experiment, in table order."""
+VARIANTS = preset_variants()
+"""The plants of the experiment with the effect sizes of preset ``rip_gym_v0``, in table order."""
 
 
 @dataclass
@@ -171,9 +181,15 @@ class Args:
     """plants to run, names from the table of the module docstring"""
     workers: int = 2
     """processes for the roll-outs (1: all in this one)"""
+    preset: str = "rip_gym_v0"
+    """parameter preset whose effect sizes the variants add (rip_gym.PRESET_NAMES)"""
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad argument."""
+        if self.preset not in rip_gym.PRESET_NAMES:
+            raise ValueError(
+                f"--preset: expected one of {list(rip_gym.PRESET_NAMES)}, got {self.preset!r}"
+            )
         validate_seeds(self.seeds)
         validate_duration(self.duration)
         unknown = [name for name in self.variants if name not in VARIANTS]
@@ -188,8 +204,8 @@ def linear_margins(variant: Variant) -> dict[str, float | None]:
     """Largest real part [1/s] of the linear loop's poles under case 2 and case 3, or None."""
     if not variant.linearizable:
         return {"2": None, "3": None}
-    design = design_eid_lqr(rip_gym.QubeServo2Params())
-    plant_a, plant_b = linearize(variant.plant())
+    design = design_eid_lqr(variant.params)
+    plant_a, plant_b = plant_jacobian(variant.plant())
     slowest: dict[str, float | None] = {}
     for case, eid in (("2", False), ("3", True)):
         loop = mismatched_loop_matrix(design, plant_a, plant_b, eid=eid)
@@ -242,7 +258,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     out = Path(args.out)
     seeds = tuple(int(seed) for seed in args.seeds)
     steps = round(args.duration / CONTROL_PERIOD)
-    chosen = {name: VARIANTS[name] for name in args.variants}
+    table = preset_variants(args.preset)
+    chosen = {name: table[name] for name in args.variants}
 
     jobs = [
         Job(CASES, variant.scenario, seeds, steps, start, params=variant.params)
@@ -269,6 +286,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
     results = {
         "variants": variants,
+        "preset": args.preset,
         "start_state": list(AFTER_CATCH_STATE),
         "seeds": list(seeds),
         "duration": float(args.duration),
@@ -279,7 +297,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     tables = markdown_tables(variants)
     header = (
         "# Table 2's cases 1-3, one modelled effect at a time\n\n"
-        f"Seeds {list(seeds)}, {args.duration:g} s episodes, git `{results['git']}`. Each cell: "
+        f"Effect sizes of preset `{args.preset}`. Seeds {list(seeds)}, {args.duration:g} s episodes, git `{results['git']}`. Each cell: "
         "ASE (eq. 41) averaged over the caught episodes, then falls and missed catches if any.\n\n"
     )
     atomic_write_text(out / "effects.md", header + tables + "\n")

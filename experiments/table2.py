@@ -5,7 +5,7 @@ Usage::
     python -m experiments.table2 --out DIR [--seeds 0 1 2 3 4] [--duration 30] [--scenario nominal]
 
 Protocol (the paper's section 5, PAPER-NOTES "The experiment protocol"): every episode is one
-``rip_gym/RIPSwingUp-v0`` episode of ``--duration`` seconds at 1 kHz, starting with the pendulum
+``rip_gym/RIPSwingUp-v1`` episode of ``--duration`` seconds at 1 kHz, starting with the pendulum
 hanging. :class:`baselines.EnergySwingUpPolicy` (its parameters as given) swings it up; at the catch,
 the first step the encoder reads ``|alpha| <= 0.349 rad``, it hands over to the case's controller,
 the env starts the tracking phase (``info["phase"] == "tracking"``, t0 = ``info["tracking_start"]``)
@@ -99,7 +99,7 @@ from experiments.common import (
 )
 from rip_gym.params import UNCERTAIN_PARAM_NAMES
 
-ENV_ID = "rip_gym/RIPSwingUp-v0"
+ENV_ID = "rip_gym/RIPSwingUp-v1"
 CONTROL_PERIOD = 1e-3
 """Control period of the env's default configuration [s] (1 kHz, the paper's sampling)."""
 

@@ -38,7 +38,9 @@ __all__ = [
     "rk4_step",
     "simulate",
     "mechanical_energy",
-    "linearize",
+    "simulate_commands",
+    "rigid_body_linearization",
+    "plant_jacobian",
     "paper_linear_model",
     "OUTPUT_MATRIX",
 ]
@@ -192,6 +194,27 @@ def _simulate_batch(
 
 
 @_jit
+def _simulate_commands_batch(
+    states: np.ndarray,
+    commands: np.ndarray,
+    params: np.ndarray,
+    dt: float,
+    substeps: int,
+    out: np.ndarray,
+) -> None:
+    h = dt / substeps
+    for i in range(states.shape[0]):
+        th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+        coefficients = _coefficients(params, i)
+        out[i, 0, 0], out[i, 0, 1], out[i, 0, 2], out[i, 0, 3] = th, al, om, be
+        for k in range(commands.shape[1]):
+            volts = _amplifier(commands[i, k], params[i, _VMAX], params[i, _DB])
+            for _ in range(substeps):
+                th, al, om, be = _rk4(th, al, om, be, volts, 0.0, 0.0, h, coefficients)
+            out[i, k + 1, 0], out[i, k + 1, 1], out[i, k + 1, 2], out[i, k + 1, 3] = th, al, om, be
+
+
+@_jit
 def _amplifier_batch(commands: np.ndarray, params: np.ndarray, out: np.ndarray) -> None:
     for i in range(commands.shape[0]):
         out[i] = _amplifier(commands[i], params[i, _VMAX], params[i, _DB])
@@ -333,6 +356,60 @@ def simulate(
     return out.reshape(*batch_shape, 4)
 
 
+def simulate_commands(
+    state: np.ndarray,
+    commands: np.ndarray,
+    params: QubeServo2Params | np.ndarray,
+    dt: float,
+    substeps: int = 1,
+) -> np.ndarray:
+    """Trajectories under a sequence of commanded voltages, each held for ``dt`` (zero-order hold).
+
+    Every command passes the amplifier (:func:`amplifier_output`: limit, then dead-band) first,
+    as on the rig; no external torque acts.
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (4,) or (N, 4)
+        Initial states ``[theta, alpha, omega, beta]``.
+    commands : numpy.ndarray, shape (K,) or (N, K)
+        Commanded voltage [V] of each period, one row per initial state.
+    params : QubeServo2Params or numpy.ndarray, shape (P,) or (N, P)
+        Plant parameters.
+    dt : float
+        Hold period [s], > 0.
+    substeps : int
+        RK4 steps per period, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K + 1, 4) or (N, K + 1, 4)
+        The states at ``0, dt, ..., K dt``.
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt: expected a finite step > 0 s, got {dt!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+    state_array = np.asarray(state, dtype=np.float64)
+    command_array = np.asarray(commands, dtype=np.float64)
+    single = state_array.ndim == 1
+    if single:
+        state_array, command_array = state_array[None], command_array[None]
+    if state_array.ndim != 2 or state_array.shape[1] != 4:
+        raise ValueError(f"state: expected shape (4,) or (N, 4), got {np.shape(state)}")
+    if command_array.ndim != 2 or command_array.shape[0] != state_array.shape[0]:
+        raise ValueError(
+            f"commands: expected shape (K,) or ({state_array.shape[0]}, K) to match the states, "
+            f"got {np.shape(commands)}"
+        )
+    _, states, _, _, rows = _broadcast(state_array, 0.0, params, None)
+    out = np.empty((states.shape[0], command_array.shape[1] + 1, 4))
+    _simulate_commands_batch(
+        states, np.ascontiguousarray(command_array), rows, float(dt), int(substeps), out
+    )
+    return out[0] if single else out
+
+
 def rk4_step(
     state: np.ndarray,
     voltage: float | np.ndarray,
@@ -391,14 +468,48 @@ def _upright_inertia(p: QubeServo2Params) -> tuple[float, float, float, float]:
     return m11, m12, m22, m11 * m22 - m12 * m12
 
 
-def linearize(params: QubeServo2Params) -> tuple[np.ndarray, np.ndarray]:
-    """Analytic linearization about the upright equilibrium x = 0, V = 0.
+def rigid_body_linearization(
+    params: QubeServo2Params, *, include_damping: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The design model: rigid bodies and DC motor linearized about the upright, x = 0, V = 0.
 
-    The exact Jacobian of :func:`state_derivative` there, including viscous damping, the slope
-    ``F_c / w_c`` of the smooth Coulomb friction and the cable stiffness of ``params``. For the
-    paper's model (corrected eq. (7)) pass :meth:`QubeServo2Params.ideal`. The cable's rest
-    offset only shifts the equilibrium and does not enter A, B. The amplifier (limit, dead-band)
-    is not part of the model: B is with respect to the terminal voltage.
+    With ``include_damping=False`` this is the corrected eq. (7) of the paper (PAPER-NOTES item 3):
+    the back-EMF is the only damping, as in the paper's model. With ``include_damping=True`` the
+    viscous damping ``arm_damping`` and ``pendulum_damping`` of ``params`` are added. Coulomb
+    friction, cable torque and dead-band are never part of it (for the Jacobian of the whole
+    plant use :func:`plant_jacobian`). B is with respect to the terminal voltage.
+
+    Parameters
+    ----------
+    params : QubeServo2Params
+        Plant parameters (only the rigid-body and motor fields, and with ``include_damping`` the
+        two viscous damping fields, are used).
+    include_damping : bool
+        Include the known viscous damping of both joints.
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (4, 4)
+        State matrix [1/s, 1/s^2].
+    B : numpy.ndarray, shape (4, 1)
+        Input matrix [rad/(V s^2)].
+    """
+    if not isinstance(include_damping, (bool, np.bool_)):
+        raise ValueError(f"include_damping: expected True or False, got {include_damping!r}")
+    kept = dict(arm_damping=0.0, pendulum_damping=0.0) if not include_damping else {}
+    return plant_jacobian(
+        params.replace(arm_coulomb_friction=0.0, cable_stiffness=0.0, **kept)
+    )
+
+
+def plant_jacobian(params: QubeServo2Params) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Jacobian of :func:`state_derivative` at the upright equilibrium x = 0, V = 0.
+
+    Everything the smooth plant model has enters: viscous damping, the slope ``F_c / w_c`` of the
+    smooth Coulomb friction at zero velocity (a large equivalent damping, meaningful only for
+    motions slower than ``coulomb_velocity``) and the cable stiffness. The cable's rest offset
+    only shifts the equilibrium and does not enter A, B; the amplifier (limit, dead-band) is not
+    part of it. This is not the paper's eq. (7): that is :func:`rigid_body_linearization`.
 
     Parameters
     ----------

@@ -1,8 +1,8 @@
 """Gymnasium environments of the QUBE-Servo 2 rotary inverted pendulum.
 
-``RIPTrackEnv`` (``rip_gym/RIPTrack-v0``) is the paper's task after the catch: balance the
+``RIPTrackEnv`` (``rip_gym/RIPTrack-v1``) is the paper's task after the catch: balance the
 pendulum upright while the arm tracks ``theta_d(t) = 0.3 sin(t)``. ``RIPSwingUpEnv``
-(``rip_gym/RIPSwingUp-v0``) starts hanging: swing up, catch, balance and track.
+(``rip_gym/RIPSwingUp-v1``) starts hanging: swing up, catch, balance and track.
 
 The configuration and per-episode draws live in :class:`EnvConfig` and :func:`draw_episode`, shared
 with the vector env (:mod:`rip_gym.vector`); both envs advance through the same compiled
@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
@@ -22,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rip_gym import _transition as tr
-from rip_gym.params import QubeServo2Params, params_to_array
+from rip_gym.params import PRESET_NAMES, QubeServo2Params, params_to_array
 from rip_gym.scenarios import Scenario, get_scenario
 
 __all__ = ["EnvConfig", "RIPTrackEnv", "RIPSwingUpEnv", "RotaryPendulumEnv", "CATCH_ANGLE"]
@@ -111,7 +113,7 @@ class EnvConfig:
         task: TaskSpec,
         *,
         scenario: str | Scenario | Mapping[str, Any] = "nominal",
-        params: QubeServo2Params | Mapping[str, Any] | None = None,
+        params: QubeServo2Params | Mapping[str, Any] | str | os.PathLike[str] | None = None,
         observation: str = "measurement",
         decimation: int = 1,
         physics_dt: float = 1e-3,
@@ -125,12 +127,7 @@ class EnvConfig:
         catch_angle: float = CATCH_ANGLE,
     ) -> EnvConfig:
         """Validate the options; each bad value raises ValueError naming the argument."""
-        if params is None:
-            params = QubeServo2Params()
-        elif isinstance(params, Mapping):
-            params = QubeServo2Params.from_dict(params)
-        elif not isinstance(params, QubeServo2Params):
-            raise ValueError(f"params: expected QubeServo2Params, a mapping or None, got {params!r}")
+        params = resolve_params(params)
         if observation not in _OBSERVATION_MODES:
             raise ValueError(
                 f"observation: expected one of {list(_OBSERVATION_MODES)}, got {observation!r}"
@@ -254,6 +251,34 @@ class EnvConfig:
             # low + (high - low) U[0, 1): what rng.uniform computes, without its per-call checks
             state = self._start_low + self._start_span * rng.random(4)
         return Episode(params=params, disturbances=disturbances, state=state)
+
+
+def resolve_params(params: Any) -> QubeServo2Params:
+    """The env's ``params`` argument as :class:`QubeServo2Params`.
+
+    None gives the default; a mapping is a set of fields (:meth:`QubeServo2Params.from_dict`); a
+    string naming a preset gives that preset; any other string or path is a JSON file
+    (:meth:`QubeServo2Params.from_json`).
+    """
+    if params is None:
+        return QubeServo2Params()
+    if isinstance(params, QubeServo2Params):
+        return params
+    if isinstance(params, Mapping):
+        return QubeServo2Params.from_dict(params)
+    if isinstance(params, str) and params in PRESET_NAMES:
+        return QubeServo2Params.preset(params)
+    if isinstance(params, (str, os.PathLike)):
+        if not Path(params).is_file():
+            raise ValueError(
+                f"params: expected a preset name from {list(PRESET_NAMES)} or the path of a JSON "
+                f"file, got {str(params)!r} (no such file)"
+            )
+        return QubeServo2Params.from_json(params)
+    raise ValueError(
+        "params: expected QubeServo2Params, a mapping, a preset name, a JSON path or None, got "
+        f"{params!r}"
+    )
 
 
 def _start_state(value: Any) -> np.ndarray:
@@ -542,7 +567,9 @@ _ENV_DOC_COMMON = """
     * ``scenario``: a name from :data:`rip_gym.SCENARIOS` (``"ideal"``, ``"nominal"``,
       ``"uncertain"``, ``"impulse"``, ``"noisy"``, ``"stress"``), a :class:`rip_gym.Scenario` or a
       mapping (``{{"base": "nominal", "actuation_delay": 2}}``).
-    * ``params``: nominal :class:`rip_gym.QubeServo2Params` (or a mapping of fields).
+    * ``params``: nominal :class:`rip_gym.QubeServo2Params`, a mapping of fields, a preset name
+      (``"gym_brt"``, ``"quanser"``, ...; :data:`rip_gym.PRESET_NAMES`) or the path of a JSON file
+      (:meth:`rip_gym.QubeServo2Params.from_json`, e.g. written by ``python -m rip_gym.identify``).
     * ``observation``: ``"measurement"`` or ``"state"``.
     * ``decimation``: physics steps per env step; ``env.unwrapped.dt = decimation * physics_dt``.
     * ``physics_dt``: physics (encoder sampling) step, 1e-3 s; ``substeps``: RK4 steps per physics
@@ -556,7 +583,11 @@ _ENV_DOC_COMMON = """
 
     ## Version History
 
-    * v0: initial version.
+    * v1: the default plant is ``QubeServo2Params()`` of rip_gym 0.2: gym_brt's identified
+      viscous damping, no dead-band, small assumed Coulomb friction and cable torque (results
+      differ from v0). ``params`` also accepts a preset name or a JSON file.
+    * v0: initial version; its plant is ``QubeServo2Params.preset("rip_gym_v0")`` (Quanser's
+      damping, 0.65 V dead-band), which ``gym.make("rip_gym/<Name>-v0")`` still uses.
 """
 
 
@@ -579,7 +610,7 @@ class RIPTrackEnv(RotaryPendulumEnv):
     """
         + _ENV_DOC_COMMON.replace("{fall}", ", or when the pendulum falls (|alpha| > fall_angle, pi/3 rad)")
         .replace("{limit}", "20 s = 20000 steps")
-        .replace("{env_id}", "rip_gym/RIPTrack-v0")
+        .replace("{env_id}", "rip_gym/RIPTrack-v1")
         .replace("{{", "{")
         .replace("}}", "}")
     )
@@ -605,7 +636,7 @@ class RIPSwingUpEnv(RotaryPendulumEnv):
     """
         + _ENV_DOC_COMMON.replace("{fall}", "")
         .replace("{limit}", "30 s = 30000 steps")
-        .replace("{env_id}", "rip_gym/RIPSwingUp-v0")
+        .replace("{env_id}", "rip_gym/RIPSwingUp-v1")
         .replace("{{", "{")
         .replace("}}", "}")
     )

@@ -1,6 +1,6 @@
 """Native vector versions of the rotary-pendulum envs.
 
-``gym.make_vec("rip_gym/RIPTrack-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+``gym.make_vec("rip_gym/RIPTrack-v1", num_envs=N, vectorization_mode="vector_entry_point")``
 steps N episodes through the compiled transition of the single env in one call. Sub-env i is
 seeded ``seed + i`` and draws its own parameters, impulses and noise from its own generator, in the
 same order as a single env: sub-env i reproduces ``gym.make(id).reset(seed=seed + i)`` step for

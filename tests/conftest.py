@@ -14,8 +14,8 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
-TRACK_ID = "rip_gym/RIPTrack-v0"
-SWING_UP_ID = "rip_gym/RIPSwingUp-v0"
+TRACK_ID = "rip_gym/RIPTrack-v1"
+SWING_UP_ID = "rip_gym/RIPSwingUp-v1"
 ENV_IDS = (TRACK_ID, SWING_UP_ID)
 
 

@@ -31,7 +31,7 @@ from baselines.design import (
     mismatched_loop_matrix,
     observer_gain,
 )
-from rip_gym.dynamics import OUTPUT_MATRIX, linearize
+from rip_gym.dynamics import OUTPUT_MATRIX, plant_jacobian, rigid_body_linearization
 from rip_gym.params import QubeServo2Params
 
 PAPER_K = np.array([3.1623, -46.9945, 3.5453, -2.8729])
@@ -251,14 +251,15 @@ def test_paper_L_gives_unstable_observer_on_corrected_model(corrected: EIDLQRDes
 def test_observer_without_eid_is_destabilized_by_arm_damping(
     params: QubeServo2Params, corrected: EIDLQRDesign
 ) -> None:
-    """Linear explanation of the LQR (case 2) failure on the "nominal" plant.
+    """Linear explanation of the LQR (case 2) failure on Quanser's published damping.
 
-    Plant with the rig's arm viscous damping (0.0015 N m s, Quanser's value, absent from the
+    Plant with Quanser's arm viscous damping (0.0015 N m s, preset "quanser", absent from the
     design model), observer-based LQR ``u = -K x_hat`` designed without it: the loop
     [x, x_hat] has a complex pair at +0.205 1/s (unstable). Adding the EID (filter state d_f,
     ``u = -K x_hat - d_f``) makes it stable again (largest real part -0.97 1/s).
     """
-    a_true, b_true = linearize(params.without_effects().replace(arm_damping=params.arm_damping))
+    quanser = QubeServo2Params.preset("quanser")
+    a_true, b_true = plant_jacobian(params.without_effects().replace(arm_damping=quanser.arm_damping))
     lqr_loop = mismatched_loop_matrix(corrected, a_true, b_true, eid=False)
     assert _max_real(lqr_loop) == pytest.approx(0.205, abs=0.01)
     eid_loop = mismatched_loop_matrix(corrected, a_true, b_true)
@@ -563,7 +564,7 @@ def test_linear_model_rejects_non_params(bad: object) -> None:
 def test_linear_model_ignores_plant_effects(params: QubeServo2Params) -> None:
     """The design model leaves friction, cable and dead-band out (the EID accounts for them)."""
     a, b, c = linear_model(params)
-    a_ideal, b_ideal = linearize(QubeServo2Params.ideal())
+    a_ideal, b_ideal = rigid_body_linearization(QubeServo2Params.ideal())
     np.testing.assert_array_equal(a, a_ideal)
     np.testing.assert_array_equal(b, b_ideal)
     assert c is not OUTPUT_MATRIX  # a copy: callers may modify it

@@ -24,11 +24,12 @@ from baselines.policies import (
     PDPolicy,
     decode_observation,
 )
-from rip_gym.dynamics import amplifier_output, state_derivative
+from baselines.design import design_eid_lqr, mismatched_loop_matrix
+from rip_gym.dynamics import amplifier_output, plant_jacobian, state_derivative
 from rip_gym.params import QubeServo2Params
 
-TRACK_ID = "rip_gym/RIPTrack-v0"
-SWING_UP_ID = "rip_gym/RIPSwingUp-v0"
+TRACK_ID = "rip_gym/RIPTrack-v1"
+SWING_UP_ID = "rip_gym/RIPSwingUp-v1"
 OBS_SIZE = 8
 
 POLICY_KINDS = ("pd", "lqr", "eid_lqr", "swing_up_pd", "swing_up_lqr", "swing_up_eid_lqr")
@@ -418,10 +419,11 @@ def _rollout(
     seconds: float,
     start: tuple[float, float, float, float] = (0.0, 0.3, 0.0, 0.0),
     env_id: str = TRACK_ID,
+    params: Any = None,
 ) -> dict[str, Any]:
     """Run one episode; the policy sees only observations, the test reads ``info["state"]``."""
     steps = round(seconds * 1000)
-    env = gym.make(env_id, scenario=scenario, max_episode_steps=steps)
+    env = gym.make(env_id, scenario=scenario, max_episode_steps=steps, params=params)
     try:
         policy = policy_factory(env)
         obs, _ = env.reset(seed=0, options={"state": list(start)})
@@ -473,35 +475,65 @@ def test_pd_recovers_in_nominal_with_larger_tracking_error() -> None:
     assert np.abs(run["errors"][2500:]).mean() < 0.2
 
 
-def test_lqr_without_eid_runs_the_arm_into_its_limit_in_nominal() -> None:
-    """LQR + observer without EID (case 2) fails on the "nominal" plant -- not by dropping the
-    pendulum but by running the arm away.
+def _critical_arm_damping() -> float:
+    """The arm viscous damping [N m s/rad] at which the linear loop of the paper's LQR + observer
+    (designed without damping) on "ideal + arm damping" turns unstable, by bisection."""
+    design = design_eid_lqr(QubeServo2Params.ideal())
 
-    Measured (seed 0, start [0, 0.3, 0, 0]): terminated after 450 steps (0.45 s) when |theta|
-    passed the arm limit pi, with alpha = 0.16 rad (still up; fall angle pi/3). The observer's
-    friction-free model over-predicts the arm's speed (omega_hat 21.7 vs true 12.8 rad/s at the
-    end). Single effects on "ideal": arm friction alone also runs away (522 steps); cable or
-    dead-band alone do not terminate in 5 s. Linearly, the arm's viscous damping alone puts a
-    complex pair of the observer-based loop at +0.205 1/s, which the EID removes
-    (``test_baselines_design.py::test_observer_without_eid_is_destabilized_by_arm_damping``).
+    def slowest(damping: float) -> float:
+        a, b = plant_jacobian(QubeServo2Params.ideal().replace(arm_damping=damping))
+        return float(np.linalg.eigvals(mismatched_loop_matrix(design, a, b, eid=False)).real.max())
+
+    low, high = 0.0, 0.01
+    assert slowest(low) < 0 < slowest(high)
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if slowest(middle) < 0 else (low, middle)
+    return low
+
+
+@pytest.mark.parametrize("factor, runs_away", [(0.5, False), (2.0, True)])
+def test_lqr_without_eid_follows_the_linear_loop_under_arm_damping(
+    factor: float, runs_away: bool
+) -> None:
+    """The observer-based LQR without EID (case 2) on the paper's model plus unmodelled arm
+    damping: below the damping at which its linear loop turns unstable (about 4.9e-4 N m s/rad,
+    ``baselines.design.mismatched_loop_matrix``) the nonlinear plant is held for 20 s, above it
+    the arm runs away to its limit with the pendulum still up -- the EID-LQR holds in both.
+    Half and twice the critical value, from [0, 0.1, 0, 0]; nothing here is an assumed value.
     """
-    run = _rollout(LQRPolicy.from_env, "nominal", 5.0)
-    assert run["terminated"]
-    assert run["steps"] < 1000
-    final = run["states"][-1]
-    assert abs(final[0]) > math.pi  # the arm limit ended it
-    assert abs(final[1]) < math.pi / 3  # the pendulum had not fallen
+    critical = _critical_arm_damping()
+    assert 1.2e-3 < critical < 1.5e-3
+    scenario = {"base": "ideal", "friction": True}
+    params = QubeServo2Params.ideal().replace(arm_damping=factor * critical)
+    start = (0.0, 0.1, 0.0, 0.0)
+    lqr = _rollout(
+        lambda env: LQRPolicy.from_env(env, params=QubeServo2Params.ideal()), scenario, 20.0,
+        start, params=params,
+    )
+    eid = _rollout(
+        lambda env: EIDLQRPolicy.from_env(env, params=QubeServo2Params.ideal()), scenario, 20.0,
+        start, params=params,
+    )
+    assert not eid["terminated"]
+    assert lqr["terminated"] is runs_away
+    if runs_away:
+        final = lqr["states"][-1]
+        assert abs(final[0]) > math.pi  # the arm limit ended it
+        assert abs(final[1]) < math.pi / 3  # the pendulum had not fallen
 
 
 def test_eid_rejects_cable_torque_better_than_lqr() -> None:
-    """Scenario "ideal" + encoder-cable spring (a torque the design model lacks), 10 s: EID-LQR's
-    mean |theta_d - theta| over the last 5 s is smaller than LQR's.
+    """Scenario "ideal" + encoder-cable spring of 1e-3 N m/rad about 0.2 rad (a torque the
+    design model lacks), 10 s: EID-LQR's mean |theta_d - theta| over the last 5 s is smaller than
+    LQR's.
 
     Measured (seed 0): EID-LQR 0.0405 rad, LQR 0.1847 rad (4.6x); neither terminates.
     """
     scenario = {"base": "ideal", "cable": True}
-    eid = _rollout(EIDLQRPolicy.from_env, scenario, 10.0)
-    lqr = _rollout(LQRPolicy.from_env, scenario, 10.0)
+    cable = {"cable_stiffness": 1e-3, "cable_rest_angle": 0.2}
+    eid = _rollout(EIDLQRPolicy.from_env, scenario, 10.0, params=cable)
+    lqr = _rollout(LQRPolicy.from_env, scenario, 10.0, params=cable)
     assert not eid["terminated"] and not lqr["terminated"]
     eid_error = np.abs(eid["errors"][5000:]).mean()
     lqr_error = np.abs(lqr["errors"][5000:]).mean()

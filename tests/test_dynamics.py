@@ -18,7 +18,8 @@ from rip_gym.dynamics import (
     OUTPUT_MATRIX,
     STATE_NAMES,
     amplifier_output,
-    linearize,
+    plant_jacobian,
+    rigid_body_linearization,
     mechanical_energy,
     paper_linear_model,
     rk4_step,
@@ -34,7 +35,7 @@ from rip_gym.params import (
 )
 
 IDEAL = QubeServo2Params.ideal()
-REALISTIC = QubeServo2Params()
+REALISTIC = QubeServo2Params.preset("rip_gym_v0")  # every effect present, at a visible size
 #: No torque reaches the arm: motor constant ~0 (no drive, no back-EMF), no friction, no cable.
 FREE = IDEAL.replace(motor_constant=1e-9)
 
@@ -385,8 +386,8 @@ def test_cable_pulls_arm_back_to_rest_angle():
 
 
 def test_upright_is_unstable_with_eigenvalue_15_6():
-    """linearize(ideal) has exactly one unstable eigenvalue, about +15.6 1/s (PAPER-NOTES 3)."""
-    eig = np.linalg.eigvals(linearize(IDEAL)[0])
+    """rigid_body_linearization(ideal) has exactly one unstable eigenvalue, about +15.6 1/s (PAPER-NOTES 3)."""
+    eig = np.linalg.eigvals(rigid_body_linearization(IDEAL)[0])
     unstable = eig[eig.real > 1e-9]
     assert len(unstable) == 1
     assert abs(unstable[0].imag) < 1e-9
@@ -426,7 +427,7 @@ def test_small_motion_follows_linear_model():
     rest = np.array([p.cable_rest_angle, 0.0, 0.0, 0.0])
     dx0 = np.array([0.0, 1e-6, 0.0, 0.0])
     nonlinear = simulate(rest + dx0, 0.0, p, 1e-4, 3000) - rest
-    linear = scipy.linalg.expm(linearize(p)[0] * 0.3) @ dx0
+    linear = scipy.linalg.expm(plant_jacobian(p)[0] * 0.3) @ dx0
     scale = np.max(np.abs(linear))
     assert scale > 50 * 1e-6  # the tilt grew by e^(15.6 * 0.3) ~ 100
     np.testing.assert_allclose(nonlinear, linear, rtol=0, atol=1e-8 * scale)  # measured 2e-10
@@ -448,7 +449,7 @@ def test_hanging_swing_stays_bounded_and_decays():
     assert np.max(alphas[-100:]) < 1e-4  # decay ~ D_p / (2 J_pivot) = 1.9 1/s: measured 2.5e-6
 
 
-# --- 3. linearize against finite differences --------------------------------------------------
+# --- 3. linearizations against finite differences --------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -464,10 +465,10 @@ def test_hanging_swing_stays_bounded_and_decays():
     ],
     ids=["ideal", "damping-cable", "realistic-with-coulomb", "strong-effects"],
 )
-def test_linearize_matches_finite_differences(params):
+def test_plant_jacobian_matches_finite_differences(params):
     """Analytic (A, B) equal central differences of state_derivative at the upright (rtol 1e-7)."""
     x0 = np.array([params.cable_rest_angle, 0.0, 0.0, 0.0])
-    a, b = linearize(params)
+    a, b = plant_jacobian(params)
     a_fd = fd_jacobian(lambda x: state_derivative(x, 0.0, params), x0, 1e-6)
     b_fd = fd_jacobian(lambda v: state_derivative(x0, v[0], params), np.zeros(1), 1e-6)
     assert a.shape == (4, 4) and b.shape == (4, 1)
@@ -475,13 +476,32 @@ def test_linearize_matches_finite_differences(params):
     np.testing.assert_allclose(b, b_fd, rtol=1e-7, atol=1e-7 * np.max(np.abs(b)))
 
 
-def test_linearize_includes_each_effect():
+def test_plant_jacobian_includes_each_effect():
     """Damping, Coulomb slope and cable each change A (the test above cannot pass vacuously)."""
-    a_ideal = linearize(IDEAL)[0]
+    a_ideal = rigid_body_linearization(IDEAL)[0]
     for name, value in [("arm_damping", 0.0015), ("arm_coulomb_friction", 5e-4),
                         ("cable_stiffness", 1e-3), ("pendulum_damping", 5e-4)]:
-        a = linearize(IDEAL.replace(**{name: value}))[0]
+        a = plant_jacobian(IDEAL.replace(**{name: value}))[0]
         assert np.max(np.abs(a - a_ideal)) > 1.0, name
+
+
+def test_design_model_is_the_jacobian_of_the_rigid_body_plant():
+    """rigid_body_linearization ignores Coulomb friction and cable always, viscous damping unless
+    include_damping; it then equals the plant Jacobian of the plant without those effects."""
+    plant = REALISTIC.replace(arm_coulomb_friction=5e-4, cable_stiffness=1e-3)
+    a, b = rigid_body_linearization(plant)
+    a_ideal, b_ideal = plant_jacobian(plant.without_effects())
+    np.testing.assert_array_equal(a, a_ideal)
+    np.testing.assert_array_equal(b, b_ideal)
+    a_damped, b_damped = rigid_body_linearization(plant, include_damping=True)
+    only_damping = plant.replace(arm_coulomb_friction=0.0, cable_stiffness=0.0, motor_deadband=0.0)
+    a_fd = fd_jacobian(lambda x: state_derivative(x, 0.0, only_damping), np.zeros(4), 1e-6)
+    np.testing.assert_allclose(a_damped, a_fd, rtol=1e-7, atol=1e-7 * np.max(np.abs(a_fd)))
+    np.testing.assert_array_equal(b_damped, b)
+    # the damping enters exactly the velocity columns: -D on the joint, through the inverse mass
+    assert np.all(a_damped[:, :2] == a[:, :2]) and np.all(a_damped[2:, 2:] != a[2:, 2:])
+    with pytest.raises(ValueError, match="include_damping"):
+        rigid_body_linearization(plant, include_damping="yes")
 
 
 # --- 4. the paper's numbers -------------------------------------------------------------------
@@ -493,7 +513,7 @@ NOTES_PARAMS = IDEAL.replace(pendulum_inertia=3.33e-5)
 
 def test_corrected_linear_model_matches_paper_notes_item_3():
     """a32 -149.226, a33 -2.088, a42 +261.525, a43 +2.064, b3 +49.718, b4 -49.133."""
-    a, b = linearize(NOTES_PARAMS)
+    a, b = rigid_body_linearization(NOTES_PARAMS)
     got = [a[2, 1], a[2, 2], a[3, 1], a[3, 2], b[2, 0], b[3, 0]]
     assert [round(v, 3) for v in got] == [-149.226, -2.088, 261.525, 2.064, 49.718, -49.133]
     structure = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 1, 0], [0, 1, 1, 0]], bool)
@@ -505,7 +525,7 @@ def test_default_linear_model_matches_quanser_published_model():
     """With J_r = m_r L_r^2 / 12 and the default J_p = m_p L_p^2 / 12, |A32| 149.2751,
     |A42| 261.6091, |B3| 49.7275, |B4| 49.1493 (Quanser's model, PAPER-NOTES item 1)."""
     p = IDEAL.replace(arm_inertia=0.095 * 0.085**2 / 12)
-    a, b = linearize(p)
+    a, b = rigid_body_linearization(p)
     got = np.abs([a[2, 1], a[3, 1], b[2, 0], b[3, 0]])
     assert [round(v, 4) for v in got] == [149.2751, 261.6091, 49.7275, 49.1493]
 
@@ -518,7 +538,7 @@ def test_linear_model_closed_forms(params):
                              p.arm_inertia, p.pendulum_inertia)
     km, r = p.motor_constant, p.motor_resistance
     jt = j_total(p)
-    a, b = linearize(p)
+    a, b = plant_jacobian(p)
     assert a[2, 1] == pytest.approx(-(mp**2) * lp**2 * lr * g / (4 * jt), rel=1e-12)
     assert a[3, 1] == pytest.approx(mp * lp * g * (jr + mp * lr**2) / (2 * jt), rel=1e-12)
     assert b[2, 0] == pytest.approx(km * (jp + 0.25 * mp * lp**2) / (jt * r), rel=1e-12)
@@ -535,7 +555,7 @@ def test_linear_model_closed_forms(params):
 
 def test_paper_linear_model_has_printed_signs():
     """eq. (7) as printed: a32 > 0, a42 < 0 (gravity sign error), everything else as corrected."""
-    a_ok, b_ok = linearize(NOTES_PARAMS)
+    a_ok, b_ok = rigid_body_linearization(NOTES_PARAMS)
     a_paper, b_paper = paper_linear_model(NOTES_PARAMS)
     assert a_paper[2, 1] > 0 and a_paper[3, 1] < 0
     assert a_paper[2, 1] == pytest.approx(-a_ok[2, 1], rel=1e-12)
@@ -558,7 +578,7 @@ def test_paper_gains_reproduced_by_lqr_on_printed_model():
     q = np.diag([10.0, 10.0, 10.0, 30.0])
     k_paper, _, _ = control.lqr(*paper_linear_model(IDEAL), q, 1.0)
     np.testing.assert_allclose(k_paper[0], [3.1623, -46.9945, 3.5453, -2.8729], rtol=0, atol=5e-5)
-    k_new, _, _ = control.lqr(*linearize(NOTES_PARAMS), q, 1.0)
+    k_new, _, _ = control.lqr(*rigid_body_linearization(NOTES_PARAMS), q, 1.0)
     np.testing.assert_allclose(k_new[0], [-3.1623, -99.8905, -3.9387, -10.5896], rtol=0, atol=5e-5)
 
 

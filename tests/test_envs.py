@@ -1,4 +1,4 @@
-"""Tests of the single environments ``rip_gym/RIPTrack-v0`` and ``rip_gym/RIPSwingUp-v0``.
+"""Tests of the single environments ``rip_gym/RIPTrack-v1`` and ``rip_gym/RIPSwingUp-v1``.
 
 They check the Gymnasium contract (registration, the Gymnasium and Stable-Baselines3 checkers),
 argument and action validation, seeding, pickling, the reset options, the contents of ``info``,
@@ -82,11 +82,11 @@ def run_actions(env: gym.Env, actions: list[Any]) -> list[dict]:
 
 
 def test_make_with_module_prefix_works_without_importing_rip_gym() -> None:
-    """``gym.make("rip_gym:RIPTrack-v0")`` imports and finds the package in a fresh interpreter."""
+    """``gym.make("rip_gym:RIPTrack-v1")`` imports and finds the package in a fresh interpreter."""
     code = (
         "import sys, gymnasium as gym\n"
         "assert 'rip_gym' not in sys.modules\n"
-        "env = gym.make('rip_gym:RIPTrack-v0')\n"
+        "env = gym.make('rip_gym:RIPTrack-v1')\n"
         "obs, info = env.reset(seed=0)\n"
         "print(type(env.unwrapped).__name__, obs.shape)\n"
     )
@@ -101,9 +101,9 @@ def test_make_with_module_prefix_works_without_importing_rip_gym() -> None:
     ("env_id", "env_class", "max_steps"),
     [
         (TRACK_ID, RIPTrackEnv, 20_000),
-        ("RIPTrack-v0", RIPTrackEnv, 20_000),
+        ("RIPTrack-v1", RIPTrackEnv, 20_000),
         (SWING_UP_ID, RIPSwingUpEnv, 30_000),
-        ("RIPSwingUp-v0", RIPSwingUpEnv, 30_000),
+        ("RIPSwingUp-v1", RIPSwingUpEnv, 30_000),
     ],
 )
 def test_registered_specs(env_id: str, env_class: type, max_steps: int) -> None:

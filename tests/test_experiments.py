@@ -386,7 +386,10 @@ def test_effects_end_to_end_agrees_with_table2(
     )
     written = json.loads((tmp_path / "effects" / "effects.json").read_text())
     assert written == results
-    assert set(written) == {"variants", "start_state", "seeds", "duration", "git", "command"}
+    assert set(written) == {
+        "variants", "preset", "start_state", "seeds", "duration", "git", "command"
+    }
+    assert written["preset"] == "rip_gym_v0"
     assert list(written["variants"]) == ["ideal", "arm_damping", "deadband"]
     assert sorted(os.listdir(tmp_path / "effects")) == ["effects.json", "effects.md"]
     for row in written["variants"].values():
@@ -419,7 +422,7 @@ def test_effects_end_to_end_agrees_with_table2(
 
 def test_effects_variants_add_one_effect_to_the_ideal_plant() -> None:
     ideal = effects.VARIANTS["ideal"].plant()
-    nominal = rip_gym.QubeServo2Params()
+    nominal = rip_gym.QubeServo2Params.preset("rip_gym_v0")
     assert ideal == nominal.without_effects()
     effect_fields = {
         "arm_damping": {"arm_damping"},

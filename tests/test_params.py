@@ -15,6 +15,8 @@ from hypothesis import strategies as st
 
 from rip_gym.params import (
     PARAM_NAMES,
+    PRESET_NAMES,
+    PRESETS,
     UNCERTAIN_PARAM_NAMES,
     QubeServo2Params,
     params_to_array,
@@ -68,15 +70,114 @@ def test_default_inertias_are_slender_rod_values():
 
 
 def test_default_rig_effects_match_sources():
-    """Quanser's damping Dr 0.0015, Dp 0.0005; +-10 V; 0.65 V dead-band; 2048 counts/rev."""
+    """gym_brt's damping Dr 2.7e-4, Dp 5e-5; no dead-band (SimuRLacra); +-10 V; 2048 counts."""
     p = QubeServo2Params()
-    assert (p.arm_damping, p.pendulum_damping) == (0.0015, 0.0005)
-    assert (p.voltage_limit, p.motor_deadband, p.encoder_counts) == (10.0, 0.65, 2048)
+    assert (p.arm_damping, p.pendulum_damping) == (2.7e-4, 5e-5)
+    assert (p.voltage_limit, p.motor_deadband, p.encoder_counts) == (10.0, 0.0, 2048)
     assert type(p.encoder_counts) is int
     assert p.encoder_resolution == pytest.approx(2 * math.pi / 2048, rel=1e-15)
-    # Documented design choice: Coulomb friction below the dead-band stall torque k_m 0.65 / R.
-    assert 0 < p.arm_coulomb_friction < p.motor_constant * p.motor_deadband / p.motor_resistance
-    assert p.cable_stiffness > 0 and p.coulomb_velocity > 0
+    # the assumed effects are present, and small against the motor's stall torque at 1 V
+    stall_torque_per_volt = p.motor_constant / p.motor_resistance
+    assert 0 < p.arm_coulomb_friction < 0.05 * stall_torque_per_volt
+    assert 0 < p.cable_stiffness * math.pi < 0.1 * stall_torque_per_volt
+    assert p.coulomb_velocity > 0
+
+
+# --- presets and files ------------------------------------------------------------------------
+
+#: Viscous damping [N m s/rad] of each source, as written in the files the docstrings cite.
+SOURCE_DAMPING = {
+    "quanser": (0.0015, 0.0005),
+    "gym_brt": (0.00027, 0.00005),
+    "simurlacra": (5e-6, 1e-6),
+    "rip_gym_v0": (0.0015, 0.0005),
+}
+
+
+def test_preset_names_and_default():
+    assert PRESET_NAMES == ("default", "paper", "quanser", "gym_brt", "simurlacra", "rip_gym_v0")
+    assert QubeServo2Params.preset("default") == QubeServo2Params()
+    assert QubeServo2Params.preset("paper") == QubeServo2Params.ideal()
+
+
+@pytest.mark.parametrize("name", sorted(SOURCE_DAMPING))
+def test_presets_carry_their_sources_damping_and_table_1(name):
+    """Each source preset has its source's damping and otherwise the paper's Table 1 rig."""
+    p = QubeServo2Params.preset(name)
+    assert (p.arm_damping, p.pendulum_damping) == SOURCE_DAMPING[name]
+    table_1 = QubeServo2Params.ideal()
+    for field in ("motor_resistance", "motor_constant", "arm_length", "arm_inertia",
+                  "pendulum_mass", "pendulum_length", "pendulum_inertia", "gravity",
+                  "voltage_limit", "encoder_counts"):
+        assert getattr(p, field) == getattr(table_1, field), field
+
+
+@pytest.mark.parametrize("name", ["quanser", "gym_brt", "simurlacra"])
+def test_source_presets_have_only_what_their_sources_model(name):
+    """Quanser's, gym_brt's and SimuRLacra's models have no Coulomb friction, cable or dead-band
+    (SimuRLacra's voltage thresholds are 0 V)."""
+    p = QubeServo2Params.preset(name)
+    assert (p.arm_coulomb_friction, p.cable_stiffness, p.motor_deadband) == (0.0, 0.0, 0.0)
+
+
+def test_v0_preset_is_the_old_default():
+    p = QubeServo2Params.preset("rip_gym_v0")
+    assert (p.arm_coulomb_friction, p.cable_stiffness, p.motor_deadband) == (5e-4, 1e-3, 0.65)
+
+
+@pytest.mark.parametrize("name", ["Default", "", "gym-brt", None, 3])
+def test_unknown_preset_is_a_value_error_listing_the_names(name):
+    with pytest.raises(ValueError, match="preset: expected one of .*'gym_brt'"):
+        QubeServo2Params.preset(name)  # type: ignore[arg-type]
+
+
+def test_presets_cannot_be_changed_through_the_table():
+    with pytest.raises(TypeError):
+        PRESETS["gym_brt"]["arm_damping"] = 1.0  # type: ignore[index]
+    with pytest.raises(TypeError):
+        PRESETS["new"] = {}  # type: ignore[index]
+
+
+def test_json_round_trip(tmp_path):
+    p = QubeServo2Params.preset("quanser").replace(cable_rest_angle=-0.3)
+    path = p.to_json(tmp_path / "plant.json")
+    assert QubeServo2Params.from_json(path) == p
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no temporary left
+
+
+def test_from_json_accepts_a_partial_mapping_and_a_params_key(tmp_path):
+    flat = tmp_path / "flat.json"
+    flat.write_text(json.dumps({"pendulum_damping": 1e-5}))
+    assert QubeServo2Params.from_json(flat) == QubeServo2Params(pendulum_damping=1e-5)
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"params": {"arm_damping": 1e-4}, "fit": {"residual": 1.0}}))
+    assert QubeServo2Params.from_json(report) == QubeServo2Params(arm_damping=1e-4)
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [("{not json", "not valid JSON"), ("[1, 2]", "expected a JSON object"),
+     ('{"arm_dampin": 1.0}', "unknown parameter name"), ('{"arm_damping": -1.0}', "arm_damping")],
+)
+def test_from_json_errors_name_the_file(tmp_path, content, message):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    with pytest.raises(ValueError, match=message) as error:
+        QubeServo2Params.from_json(path)
+    assert "bad.json" in str(error.value)
+
+
+def test_to_json_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
+    path = QubeServo2Params().to_json(tmp_path / "plant.json")
+    before = path.read_text()
+
+    def broken_replace(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr("rip_gym.params.os.replace", broken_replace)
+    with pytest.raises(OSError, match="disk full"):
+        QubeServo2Params.preset("quanser").to_json(path)
+    assert path.read_text() == before
 
 
 def test_params_are_frozen():
@@ -253,7 +354,7 @@ def _within(value, nominal, r):
 
 
 def test_randomize_stays_within_range_and_leaves_others():
-    nominal = QubeServo2Params()
+    nominal = QubeServo2Params.preset("rip_gym_v0")  # every randomized field non-zero
     ranges = {name: 0.2 for name in UNCERTAIN_PARAM_NAMES}
     rng = np.random.default_rng(0)
     draws = [randomize_params(nominal, rng, ranges) for _ in range(500)]

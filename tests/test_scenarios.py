@@ -41,10 +41,10 @@ HANGING = {"state": [0.0, math.pi, 0.0, 0.0]}
 
 
 def first_voltages(
-    scenario: Any, actions: list[float], env_class: type = RIPTrackEnv
+    scenario: Any, actions: list[float], env_class: type = RIPTrackEnv, params: Any = None
 ) -> list[float]:
     """``info["voltage"]`` of the first steps of an env fed the given normalized actions."""
-    env = env_class(scenario=scenario)
+    env = env_class(scenario=scenario, params=params)
     env.reset(seed=0, options={"state": [0.0, 0.0, 0.0, 0.0]})
     return [env.step(np.array([a]))[4]["voltage"] for a in actions]
 
@@ -236,9 +236,11 @@ def test_uncertain_parameters_within_20_percent_and_redrawn_each_episode(scenari
                 assert params[name] == nominal, name
         draws.append([params[name] for name in UNCERTAIN_PARAM_NAMES])
     draws = np.array(draws)
-    assert np.all(np.ptp(draws, axis=0) > 0), "some parameter was not redrawn across episodes"
     nominal = np.array([getattr(NOMINAL, name) for name in UNCERTAIN_PARAM_NAMES])
-    assert np.all(np.abs(draws / nominal - 1).max(axis=0) > 0.02)  # they do spread
+    present = nominal != 0.0  # the randomization is relative: a zero (the dead-band) stays zero
+    assert np.all(draws[:, ~present] == 0.0)
+    assert np.all(np.ptp(draws[:, present], axis=0) > 0), "some parameter was not redrawn"
+    assert np.all(np.abs(draws[:, present] / nominal[present] - 1).max(axis=0) > 0.02)  # spread
 
 
 def test_uncertain_parameters_are_used_by_the_dynamics() -> None:
@@ -300,9 +302,10 @@ def test_noisy_measurement_is_quantized_noisy_and_close() -> None:
 
 
 def test_nominal_deadband_swallows_small_commands() -> None:
-    """In "nominal" 0.5 V (action 0.05) is inside the 0.65 V dead-band and gives 0 V; full
-    command gives 10 - 0.65 V."""
-    assert first_voltages("nominal", [0.05, -0.05, 1.0, -1.0, 0.5]) == [
+    """In "nominal" with a 0.65 V dead-band (preset rip_gym_v0), 0.5 V (action 0.05) gives 0 V;
+    full command gives 10 - 0.65 V."""
+    actions = [0.05, -0.05, 1.0, -1.0, 0.5]
+    assert first_voltages("nominal", actions, params="rip_gym_v0") == [
         0.0,
         0.0,
         10.0 - 0.65,
@@ -342,9 +345,15 @@ def test_actuation_delay_of_two_periods() -> None:
     assert voltages == [0.0, 0.0, 10.0, -5.0]
 
 
+def test_default_plant_has_no_deadband() -> None:
+    """The default plant passes the commanded voltage unchanged inside the limit."""
+    assert first_voltages("nominal", [0.05, -0.05, 1.0, 2.0]) == [0.5, -0.5, 10.0, 10.0]
+
+
 def test_noisy_scenario_delays_by_one_period() -> None:
-    """ "noisy" delays by one period (here with the nominal dead-band)."""
-    assert first_voltages("noisy", [1.0, -0.5, 0.0]) == [0.0, 10.0 - 0.65, -(5.0 - 0.65)]
+    """ "noisy" delays by one period (here with a 0.65 V dead-band)."""
+    voltages = first_voltages("noisy", [1.0, -0.5, 0.0], params="rip_gym_v0")
+    assert voltages == [0.0, 10.0 - 0.65, -(5.0 - 0.65)]
 
 
 def test_reset_clears_the_delay_queue() -> None:
