@@ -71,6 +71,7 @@ def observer_controller_step(
 @numba.njit(cache=True, nogil=True)
 def swing_up_step(
     observations: np.ndarray,
+    margin: np.ndarray,
     model: np.ndarray,
     law: np.ndarray,
     linearize_arm: bool,
@@ -81,20 +82,24 @@ def swing_up_step(
     Parameters
     ----------
     observations : (N, 8) env observations.
+    margin : (N,) energy margin m of each row: target ``(1 + m) E_up``, pump limit
+        ``a_max (1 + k_a m)``.
     model : (16,) [J_pivot, m_p g L_p / 2, L_r, J_r + m_p L_r^2, m_p L_p^2 / 4, m_p L_p L_r / 2,
-        D_p, R, k_m, target energy E_r, D_r, F_c, w_c, k_c, theta_c, dead-band] from the policy's
-        parameters; the last six are zero when the policy does not compensate the arm's friction,
-        cable and dead-band.
-    law : (4,) [mu, a_max, centring stiffness, centring damping].
+        D_p, R, k_m, D_r, F_c, w_c, k_c, theta_c, dead-band, E_up] from the policy's parameters;
+        D_r ... dead-band are zero when the policy does not compensate the arm's friction, cable
+        and dead-band.
+    law : (5,) [mu, a_max, centring stiffness, centring damping, k_a].
     linearize_arm : volts through the arm's inverse dynamics (else the rigid-arm conversion).
     volts : (N,) written.
     """
     pivot_inertia, gravity_torque, arm_length, arm_inertia = model[0], model[1], model[2], model[3]
     quarter, coupling, pendulum_damping = model[4], model[5], model[6]
-    resistance, motor_constant, target_energy = model[7], model[8], model[9]
-    arm_damping, coulomb, coulomb_velocity = model[10], model[11], model[12]
-    cable_stiffness, cable_rest_angle, deadband = model[13], model[14], model[15]
+    resistance, motor_constant = model[7], model[8]
+    arm_damping, coulomb, coulomb_velocity = model[9], model[10], model[11]
+    cable_stiffness, cable_rest_angle, deadband = model[12], model[13], model[14]
+    upright_energy = model[15]
     energy_gain, max_acceleration, stiffness, damping = law[0], law[1], law[2], law[3]
+    acceleration_per_margin = law[4]
     for i in range(observations.shape[0]):
         theta = observations[i, 0]
         sin_a, cos_a = observations[i, 1], observations[i, 2]
@@ -104,7 +109,9 @@ def swing_up_step(
         energy = 0.5 * pivot_inertia * beta * beta + gravity_torque * (1.0 + cos_a)
         direction = -beta * cos_a
         sign = 1.0 if direction > 0.0 else (-1.0 if direction < 0.0 else 0.0)
-        pump = min(max(energy_gain * (target_energy - energy) * sign, -max_acceleration), max_acceleration)
+        limit = max_acceleration * (1.0 + acceleration_per_margin * margin[i])
+        pump = energy_gain * ((1.0 + margin[i]) * upright_energy - energy) * sign
+        pump = min(max(pump, -limit), limit)
         acceleration = pump - arm_length * (stiffness * theta + damping * omega)
         arm_rate = acceleration / arm_length
         if linearize_arm:
@@ -133,3 +140,44 @@ def swing_up_step(
         elif command < 0.0:
             command -= deadband
         volts[i] = command
+
+
+@numba.njit(cache=True, nogil=True)
+def raise_energy_margin(
+    observations: np.ndarray,
+    margin: np.ndarray,
+    previous_beta: np.ndarray,
+    armed: np.ndarray,
+    model: np.ndarray,
+    settled_energy: float,
+    catch_angle: float,
+    aim_height: float,
+    max_margin: float,
+) -> None:
+    """Raise each row's energy margin by the height its pendulum fell short of, in place.
+
+    A row is armed while its pendulum is below the horizontal with the pump's energy at its
+    target (``E >= (1 + m) E_up - settled_energy``): the swing that follows should reach the top.
+    At the first upper turning point after that (the rate ``beta`` changes sign with
+    ``cos alpha > 0``) outside the catch window, the margin m (in units of the upright energy
+    ``E_up``) grows by ``aim_height - h``, ``h = (1 + cos alpha) / 2`` the turning point's height
+    (0 hanging, 1 upright), up to ``max_margin``, and the row is disarmed. Swings that are still
+    being pumped up, and a rate that chatters around zero (encoder noise), raise nothing.
+    ``model`` is the swing-up's model array (see :func:`swing_up_step`); ``previous_beta`` and
+    ``armed`` (1.0 / 0.0) are updated.
+    """
+    pivot_inertia, gravity_torque, upright_energy = model[0], model[1], model[15]
+    for i in range(observations.shape[0]):
+        sin_a, cos_a = observations[i, 1], observations[i, 2]
+        norm = math.sqrt(sin_a * sin_a + cos_a * cos_a)
+        sin_a, cos_a = sin_a / norm, cos_a / norm
+        beta = observations[i, 4]
+        energy = 0.5 * pivot_inertia * beta * beta + gravity_torque * (1.0 + cos_a)
+        if cos_a < 0.0 and energy >= (1.0 + margin[i]) * upright_energy - settled_energy:
+            armed[i] = 1.0
+        turned = (beta > 0.0) != (previous_beta[i] > 0.0)
+        if armed[i] > 0.0 and turned and cos_a > 0.0 and abs(math.atan2(sin_a, cos_a)) > catch_angle:
+            height = 0.5 * (1.0 + cos_a)
+            margin[i] = min(margin[i] + max(aim_height - height, 0.0), max_margin)
+            armed[i] = 0.0
+        previous_beta[i] = beta

@@ -37,7 +37,7 @@ from typing import Any
 import control
 import numpy as np
 
-from baselines._kernels import observer_controller_step, swing_up_step
+from baselines._kernels import observer_controller_step, raise_energy_margin, swing_up_step
 from baselines.design import EIDLQRDesign, design_eid_lqr, desired_input_gains
 from rip_gym.env import CATCH_ANGLE, OBSERVATION_NAMES
 from rip_gym.params import QubeServo2Params
@@ -52,6 +52,9 @@ __all__ = [
 
 _OBS = {name: index for index, name in enumerate(OBSERVATION_NAMES)}
 OBSERVATION_SIZE = len(OBSERVATION_NAMES)
+_SWING_UP_MEMORY = 3
+"""Columns of :class:`EnergySwingUpPolicy`'s own memory after the catch policy's: the energy
+margin m, the previous pendulum rate and the re-arm flag."""
 
 
 def decode_observation(observation: Any) -> tuple[np.ndarray, bool]:
@@ -306,20 +309,37 @@ class EIDLQRPolicy(LQRPolicy):
 
 
 class EnergySwingUpPolicy(_Policy):
-    """Quanser's energy-based swing-up with arm centring, then a catch controller.
+    """Quanser's energy-based swing-up with an energy margin and arm centring, then a catch
+    controller.
 
     Pendulum energy (alpha = 0 up) ``E = 1/2 J_pivot beta^2 + 1/2 m_p g L_p (1 + cos alpha)`` [J]:
-    0 hanging at rest, ``m_p g L_p`` upright at rest. The arm-tip acceleration command [m/s^2] is
-    Quanser's energy pump plus a PD that keeps the arm near theta = 0::
+    0 hanging at rest, ``E_up = m_p g L_p`` upright at rest. The arm-tip acceleration command
+    [m/s^2] is Quanser's energy pump plus a PD that keeps the arm near theta = 0::
 
-        a = sat(mu (E_r - E) sign(-beta cos alpha), a_max) - L_r (k_theta theta + k_omega omega)
+        a = sat(mu (E_r - E) sign(-beta cos alpha), a_lim) - L_r (k_theta theta + k_omega omega)
 
     (the minus sign in the pump adds energy with this sign convention; the centring term is not
     limited by ``a_max``, only the amplifier's voltage limit bounds it). Without centring, pumping
     started from rest leaves the arm with a mean velocity and it runs into ``|theta| = pi`` within
-    two seconds; the centring damping ``k_omega`` removes that drift (in the linear regime it acts
-    in quadrature with the pump and does no net work on the pendulum), the stiffness ``k_theta``
+    two seconds; the centring damping ``k_omega`` removes that drift, the stiffness ``k_theta``
     pulls the arm back.
+
+    **Energy margin.** Aiming at exactly the upright energy stalls the pump short of the catch:
+    the pump's command vanishes as E approaches E_r, while the pendulum's damping keeps taking
+    energy, and the model's energy is off wherever the plant's parameters are (a pendulum 20 %
+    heavier reads 20 % less kinetic energy at the bottom). So the target is ``E_r = (1 + m) E_up``
+    with a margin m that starts at ``energy_margin`` and, with ``adapt_margin`` (default), grows
+    at every swing that turns back short of the catch window although the pump had reached its
+    target: at the first upper turning point of such a swing (beta changes sign above the
+    horizontal, ``|alpha| > catch_angle``) m grows by the height the pendulum was short of,
+    ``h_aim - (1 + cos alpha) / 2`` (in units of E_up, h_aim the height of the point at half the
+    catch angle), up to ``max_energy_margin``. That height is read from the encoder, so the
+    correction does not depend on the model's parameters. The pump's limit grows with the margin
+    too, ``a_lim = a_max (1 + k_a m)``: a plant that the pump cannot bring up (a lighter, more
+    damped pendulum on a weaker motor) gets more authority, while the first swings stay gentle,
+    which keeps the arm slow at the catch. The pump saturates at ``a_lim`` until E is within
+    ``a_lim / mu`` (0.002 J with the defaults) of the target: a stiff gain with a limit, the way
+    the rig's pump is used.
 
     The command is turned into volts by the arm's inverse dynamics (collocated partial feedback
     linearization, eq. (5) corrected as in PAPER-NOTES item 2), so that the pendulum's pivot really
@@ -343,24 +363,21 @@ class EnergySwingUpPolicy(_Policy):
     so that on a plant with those parameters the arm accelerates as on the friction-free one
     (:meth:`from_env` passes the env's nominal plant as its scenario has it, so nothing is
     compensated on ``"ideal"``). With ``linearize_arm=False`` the conversion is the rigid-arm one,
-    ``V = R (J_r + m_p L_r^2) a / (k_m L_r) + k_m omega`` (the law before the centring,
-    linearization and compensation were added: ``centring_stiffness=0, centring_damping=0,
-    linearize_arm=False, compensate_arm_effects=False``).
+    ``V = R (J_r + m_p L_r^2) a / (k_m L_r) + k_m omega``.
 
-    Performance (1 kHz, 2048-count encoders, filtered rates; seeds 0-4): on the ``"ideal"`` plant
-    the defaults reach the catch at 3.6 s, with ``|theta| <= 0.53 rad`` and ``|beta| <= 1.6 rad/s``
-    at the catch, and all three catch controllers hold it. The ideal plant plus any one of the
-    nominal plant's arm damping, Coulomb friction, cable or dead-band is caught at 3.6-4.9 s
-    (``python -m experiments.effects``). The pendulum's viscous damping D_p = 5e-4 N m s/rad
-    (damping ratio 0.18) is what it cannot overcome: with it, and so on ``"nominal"``, the energy
-    stalls and the arm stays within 0.5 rad. Nor did a search beyond this law find a way: about
-    1300 tuned feedback laws and open-loop voltage sequences optimized on the nominal model all
-    stopped short of the catch within +-10 V and ``|theta| <= pi`` (that search is not among this
-    repository's scripts). The episode then runs to its time limit uncaught.
+    Performance: ``python -m experiments.swingup --episodes 100`` measures the catch rate, catch
+    times and hold rate of the defaults (EID-LQR catch) on the ``nominal``, ``uncertain``,
+    ``noisy`` and ``stress`` scenarios of the default plant; the README quotes them. The defaults
+    were chosen with it (100 and 300 episodes per scenario, seeds 0-99 and 1000-1299): a larger
+    ``a_max`` catches sooner but faster, and the arm then runs past pi after some catches on
+    ``uncertain``; a fixed margin or ``k_a = 0`` leaves plants that never reach the catch. The
+    previous law (``energy_gain=50 max_acceleration=6 adapt_margin=False
+    margin_acceleration_gain=0``) stalls short of the catch on the default plant.
 
     The switch to ``catch_policy`` happens once per episode (it latches), when the encoder angle
     first satisfies ``|alpha| <= catch_angle``; the catch policy's memory is started from the
-    observation at that step. Memory per row: ``[caught, catch policy memory...]``.
+    observation at that step. Memory per row: ``[caught, catch policy memory..., m, previous
+    beta, armed]`` (the catch policy's memory starts at column 1).
 
     Parameters
     ----------
@@ -370,12 +387,21 @@ class EnergySwingUpPolicy(_Policy):
         Model parameters of the energy computation and the volts conversion, including the arm
         effects it compensates.
     energy_gain : float
-        mu [m/s^2 per J], > 0. With the default E_r the pump's largest command is
-        ``mu E_r`` = 1.5 m/s^2 for mu = 50.
+        mu [m/s^2 per J], > 0. Default 1000: the pump is saturated until E is within 7 % of
+        E_up of the target.
     max_acceleration : float
-        a_max [m/s^2], > 0: limit of the pump term (not binding with the default mu and E_r).
+        a_max [m/s^2], > 0: limit of the pump term at margin 0. Default 2 (about 1.1 V of motor
+        torque on the arm and pendulum at rest).
     target_energy : float or None
-        E_r [J]; default ``m_p g L_p`` (upright at rest).
+        E_up [J], the energy the margin is relative to; default ``m_p g L_p`` (upright at rest).
+    energy_margin : float
+        Initial margin m, >= 0 (default 0).
+    adapt_margin : bool
+        Raise the margin after each swing that falls short (default True).
+    max_energy_margin : float
+        Upper limit of m, >= ``energy_margin`` (default 0.5).
+    margin_acceleration_gain : float
+        k_a, >= 0: the pump's limit is ``a_max (1 + k_a m)`` (default 2).
     catch_angle : float
         [rad].
     centring_stiffness : float
@@ -396,9 +422,13 @@ class EnergySwingUpPolicy(_Policy):
         catch_policy: _Policy,
         params: QubeServo2Params,
         *,
-        energy_gain: float = 50.0,
-        max_acceleration: float = 6.0,
+        energy_gain: float = 1000.0,
+        max_acceleration: float = 2.0,
         target_energy: float | None = None,
+        energy_margin: float = 0.0,
+        adapt_margin: bool = True,
+        max_energy_margin: float = 0.5,
+        margin_acceleration_gain: float = 2.0,
         catch_angle: float = CATCH_ANGLE,
         centring_stiffness: float = 10.0,
         centring_damping: float = 5.0,
@@ -413,12 +443,21 @@ class EnergySwingUpPolicy(_Policy):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         for name, value in (("centring_stiffness", centring_stiffness),
-                            ("centring_damping", centring_damping)):
+                            ("centring_damping", centring_damping),
+                            ("energy_margin", energy_margin),
+                            ("max_energy_margin", max_energy_margin),
+                            ("margin_acceleration_gain", margin_acceleration_gain)):
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+        if max_energy_margin < energy_margin:
+            raise ValueError(
+                f"max_energy_margin: expected a limit >= energy_margin = {energy_margin!r}, got "
+                f"{max_energy_margin!r}"
+            )
         for name, flag in (("linearize_arm", linearize_arm),
-                           ("compensate_arm_effects", compensate_arm_effects)):
+                           ("compensate_arm_effects", compensate_arm_effects),
+                           ("adapt_margin", adapt_margin)):
             if not isinstance(flag, (bool, np.bool_)):
                 raise ValueError(f"{name}: expected True or False, got {flag!r}")
         if not isinstance(params, QubeServo2Params):
@@ -433,12 +472,18 @@ class EnergySwingUpPolicy(_Policy):
         self.max_acceleration = float(max_acceleration)
         upright = params.pendulum_mass * params.gravity * params.pendulum_length
         self.target_energy = upright if target_energy is None else float(target_energy)
+        self.energy_margin = float(energy_margin)
+        self.adapt_margin = bool(adapt_margin)
+        self.max_energy_margin = float(max_energy_margin)
+        self.margin_acceleration_gain = float(margin_acceleration_gain)
         self.catch_angle = float(catch_angle)
+        self.aim_height = 0.5 * (1.0 + math.cos(0.5 * self.catch_angle))
         self.centring_stiffness = float(centring_stiffness)
         self.centring_damping = float(centring_damping)
         self.linearize_arm = bool(linearize_arm)
         self.compensate_arm_effects = bool(compensate_arm_effects)
-        self.state_size = 1 + catch_policy.state_size
+        self.state_size = 1 + catch_policy.state_size + _SWING_UP_MEMORY
+        self._catch_columns = slice(1, 1 + catch_policy.state_size)
         p = params
         compensated = 1.0 if self.compensate_arm_effects else 0.0
         self._model = np.array([
@@ -451,17 +496,18 @@ class EnergySwingUpPolicy(_Policy):
             p.pendulum_damping,
             p.motor_resistance,
             p.motor_constant,
-            self.target_energy,
             compensated * p.arm_damping,
             compensated * p.arm_coulomb_friction,
             p.coulomb_velocity,
             compensated * p.cable_stiffness,
             p.cable_rest_angle,
             compensated * p.motor_deadband,
+            self.target_energy,
         ])
-        self._law = np.array(
-            [self.energy_gain, self.max_acceleration, self.centring_stiffness, self.centring_damping]
-        )
+        self._law = np.array([
+            self.energy_gain, self.max_acceleration, self.centring_stiffness,
+            self.centring_damping, self.margin_acceleration_gain,
+        ])
 
     @classmethod
     def from_env(
@@ -484,16 +530,23 @@ class EnergySwingUpPolicy(_Policy):
         catch_policy = catch if isinstance(catch, _Policy) else builders[catch].from_env(env)
         return cls(catch_policy, config.nominal_plant, **options)
 
+    @property
+    def catch_memory_columns(self) -> slice:
+        """Columns of this policy's memory that hold the catch policy's memory."""
+        return self._catch_columns
+
     def _initial_memory(self, batch: np.ndarray) -> np.ndarray:
         memory = np.zeros((batch.shape[0], self.state_size))
         if self.catch_policy.state_size:
-            memory[:, 1:] = self.catch_policy._initial_memory(batch)
+            memory[:, self._catch_columns] = self.catch_policy._initial_memory(batch)
+        memory[:, -3] = self.energy_margin
+        memory[:, -2] = batch[:, _OBS["beta"]]
         return memory
 
-    def _swing_up_volts(self, batch: np.ndarray) -> np.ndarray:
+    def _swing_up_volts(self, batch: np.ndarray, margin: np.ndarray) -> np.ndarray:
         """Motor voltage [V] of the swing-up law for each row (before the amplifier's limit)."""
         volts = np.empty(batch.shape[0])
-        swing_up_step(batch, self._model, self._law, self.linearize_arm, volts)
+        swing_up_step(batch, margin, self._model, self._law, self.linearize_arm, volts)
         return volts
 
     def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
@@ -501,14 +554,30 @@ class EnergySwingUpPolicy(_Policy):
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
         if newly_caught.any() and self.catch_policy.state_size:
-            memory[newly_caught, 1:] = self.catch_policy._initial_memory(batch[newly_caught])
+            memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(
+                batch[newly_caught]
+            )
         memory[newly_caught, 0] = 1.0
         caught = memory[:, 0] == 1.0
 
-        volts = self._swing_up_volts(batch)
+        swinging = ~caught
+        volts = np.zeros(batch.shape[0])
+        if swinging.any():
+            rows = batch[swinging]
+            margin = memory[swinging, -3].copy()
+            if self.adapt_margin:
+                previous_beta, armed = memory[swinging, -2].copy(), memory[swinging, -1].copy()
+                raise_energy_margin(
+                    rows, margin, previous_beta, armed, self._model,
+                    self.max_acceleration / self.energy_gain, self.catch_angle, self.aim_height,
+                    self.max_energy_margin,
+                )
+                memory[swinging, -3], memory[swinging, -2] = margin, previous_beta
+                memory[swinging, -1] = armed
+            volts[swinging] = self._swing_up_volts(rows, margin)
         if caught.any():
-            catch_memory = memory[caught, 1:] if self.catch_policy.state_size else None
+            catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
             volts[caught] = self.catch_policy._volts(batch[caught], catch_memory)
             if catch_memory is not None:
-                memory[caught, 1:] = catch_memory
+                memory[caught, self._catch_columns] = catch_memory
         return volts

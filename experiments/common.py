@@ -378,7 +378,7 @@ class Controller:
     eid_column : int or None
         Column of the policy's memory (the ``state`` returned by ``predict``) that holds the
         filtered EID estimate d_f, or None. For ``EnergySwingUpPolicy(EIDLQRPolicy(...))`` the
-        memory is ``[caught, x_hat (4), d_f]``: column 5.
+        memory is ``[caught, x_hat (4), d_f, swing-up memory (3)]``: column 5.
     """
 
     policy: Any
@@ -408,6 +408,8 @@ class Rollout:
         Sum of ``e_theta^2 + alpha^2`` and number of samples over the tracking phase.
     max_tracking_alpha : float array
         Largest |alpha| of the tracking phase [rad] (0 if never caught).
+    max_abs_theta : float array
+        Largest |theta| of the episode [rad] (true arm angle, every sample).
     record_rows : int array, shape (R,)
         Sub-envs whose traces were recorded.
     traces : dict of str to array (steps + 1, R)
@@ -423,6 +425,7 @@ class Rollout:
     squared_error_sum: np.ndarray
     tracking_samples: np.ndarray
     max_tracking_alpha: np.ndarray
+    max_abs_theta: np.ndarray
     record_rows: np.ndarray
     traces: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -500,6 +503,7 @@ def rollout(
     squared = np.zeros(n)
     samples = np.zeros(n, dtype=np.int64)
     max_alpha = np.zeros(n)
+    max_theta = np.zeros(n)
     active = np.ones(n, dtype=bool)
     traces = {name: np.full((steps + 1, record.size), np.nan) for name in TRACE_NAMES}
     d_f = np.full(n, np.nan)
@@ -507,6 +511,7 @@ def rollout(
 
     def book(k: int, info: Mapping[str, Any]) -> None:
         error = info["tracking_error"]
+        np.maximum(max_theta, np.where(active, np.abs(info["state"][:, 0]), 0.0), out=max_theta)
         tracking = (info["phase"] == "tracking") & active
         if tracking.any():
             squared[tracking] += error[tracking, 0] ** 2 + error[tracking, 1] ** 2
@@ -564,6 +569,7 @@ def rollout(
         squared_error_sum=squared,
         tracking_samples=samples,
         max_tracking_alpha=max_alpha,
+        max_abs_theta=max_theta,
         record_rows=record,
         traces={name: values[: last + 1] for name, values in traces.items()},
     )

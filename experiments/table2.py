@@ -58,7 +58,8 @@ Results in ``--out``, each written atomically (temporary file, then ``os.replace
   angle with its reference, pendulum angle, arm error and, for the EID cases, the filtered EID
   d_f. d_f is read from the policy memory returned by ``predict``: for
   ``EnergySwingUpPolicy(catch_policy=EIDLQRPolicy)`` the memory row is ``[caught, x_hat (4),
-  d_f]``, so d_f is column 5 (the value after the step's update, used at the next step).
+  d_f, swing-up memory (3)]``, so d_f is column 5 (the value after the step's update, used at
+  the next step).
 
 Speed: the roll-outs are three jobs, each one native vector env stepping all its episodes at
 once (every sub-env reset with its own seed, so the seeds need not be consecutive): cases 1-3
@@ -119,7 +120,8 @@ CASE4_SEED_OFFSET = 10_000
 """Case 4's design parameters of seed s come from ``np.random.default_rng(s + CASE4_SEED_OFFSET)``."""
 
 EID_COLUMN = 5
-"""Column of d_f in the memory of ``EnergySwingUpPolicy(EIDLQRPolicy)``: [caught, x_hat (4), d_f]."""
+"""Column of d_f in the memory of ``EnergySwingUpPolicy(EIDLQRPolicy)``: [caught, x_hat (4), d_f,
+swing-up memory (3)]."""
 
 CASE4_TOLERANCE = 0.25
 """Relative difference of case 4 from case 3 beyond which the notes flag it."""
@@ -404,11 +406,13 @@ def run_job(job: Job) -> JobResult:
         rows[key] = range(i * n_seeds, (i + 1) * n_seeds)
         controllers += case_controllers(key, env, job, i * n_seeds, notes)
     for controller in controllers:
-        if controller.eid_column is not None and controller.policy.state_size != EID_COLUMN + 1:
-            raise RuntimeError(
-                f"EnergySwingUpPolicy(EIDLQRPolicy) memory: expected {EID_COLUMN + 1} columns "
-                f"[caught, x_hat (4), d_f], got {controller.policy.state_size}"
-            )
+        if controller.eid_column is not None:
+            columns = controller.policy.catch_memory_columns
+            if columns.start + 4 != EID_COLUMN or columns.stop != EID_COLUMN + 1:
+                raise RuntimeError(
+                    "EnergySwingUpPolicy(EIDLQRPolicy) memory: expected the catch memory "
+                    f"[x_hat (4), d_f] in columns 1-{EID_COLUMN}, got {columns}"
+                )
     options = None if job.start_state is None else {"state": list(job.start_state)}
     result = rollout(
         env,

@@ -173,8 +173,9 @@ def test_single_observation(policies: dict[str, Any], kind: str) -> None:
 def test_state_sizes(policies: dict[str, Any]) -> None:
     assert policies["pd"].state_size == 0
     assert policies["lqr"].state_size == policies["eid_lqr"].state_size == 5
-    assert policies["swing_up_pd"].state_size == 1
-    assert policies["swing_up_lqr"].state_size == policies["swing_up_eid_lqr"].state_size == 6
+    # [caught, catch memory..., energy margin, previous beta, armed]
+    assert policies["swing_up_pd"].state_size == 4
+    assert policies["swing_up_lqr"].state_size == policies["swing_up_eid_lqr"].state_size == 9
 
 
 @pytest.mark.parametrize("kind", POLICY_KINDS)
@@ -592,17 +593,20 @@ def test_swing_up_latches_the_catch(policies: dict[str, Any], catch: str) -> Non
     assert state[0, 0] == 1.0
     expected_action, expected_state = catcher.predict(_upright(0.1))
     np.testing.assert_array_equal(action, expected_action)
+    columns = slice(1, 1 + catcher.state_size)
     if catcher.state_size:
-        np.testing.assert_array_equal(state[:, 1:], expected_state)
+        np.testing.assert_array_equal(state[:, columns], expected_state)
     # back to hanging: still latched, still the catch policy acting on its own memory
     for beta in (0.5, -0.5, 0.0):
-        catch_memory = state[:, 1:] if catcher.state_size else None
+        catch_memory = state[:, columns] if catcher.state_size else None
         action, new_state = policy.predict(_hanging(beta), state)
         assert new_state[0, 0] == 1.0
         expected_action, expected_memory = catcher.predict(_hanging(beta), catch_memory)
         np.testing.assert_array_equal(action, expected_action)
         if catcher.state_size:
-            np.testing.assert_array_equal(new_state[:, 1:], expected_memory)
+            np.testing.assert_array_equal(new_state[:, columns], expected_memory)
+        # the swing-up's own memory is left as it was at the catch
+        np.testing.assert_array_equal(new_state[:, -3:], state[:, -3:])
         state = new_state
     # a new episode clears the latch
     _, state = policy.predict(_hanging(0.5), state, episode_start=True)
@@ -690,7 +694,7 @@ def test_swing_up_compensation_gives_the_arm_the_frictionless_acceleration() -> 
     (both joints) as the plant without them does under the uncompensated command: the
     compensation adds exactly the torque they take and the dead-band the amplifier removes.
     Checked on states where neither command reaches the voltage limit."""
-    plant = QubeServo2Params()
+    plant = QubeServo2Params.preset("rip_gym_v0")  # every arm effect present, at a visible size
     reference = plant.replace(
         arm_damping=0.0, arm_coulomb_friction=0.0, cable_stiffness=0.0, motor_deadband=0.0
     )
@@ -751,14 +755,80 @@ def test_swing_up_from_env_models_the_scenario_plant() -> None:
     np.testing.assert_array_equal(on_ideal.predict(obs)[0], uncompensated.predict(obs)[0])
 
 
-@pytest.mark.parametrize("bad", ["target_energy", "params"])
-def test_swing_up_constructor_validates_its_arguments(policies: dict[str, Any], bad: str) -> None:
+@pytest.mark.parametrize(
+    "bad, options",
+    [("target_energy", {"target_energy": math.nan}), ("params", {}),
+     ("energy_margin", {"energy_margin": -0.1}),
+     ("max_energy_margin", {"energy_margin": 0.3, "max_energy_margin": 0.2}),
+     ("adapt_margin", {"adapt_margin": 1})],
+)
+def test_swing_up_constructor_validates_its_arguments(
+    policies: dict[str, Any], bad: str, options: dict[str, Any]
+) -> None:
     catcher = policies["pd"]
-    params: Any = QubeServo2Params()
-    options: dict[str, Any] = {}
-    if bad == "params":
-        params = "nominal"
-    else:
-        options["target_energy"] = math.nan
+    params: Any = "nominal" if bad == "params" else QubeServo2Params()
     with pytest.raises(ValueError, match=bad):
         EnergySwingUpPolicy(catcher, params, **options)
+
+
+def _observation(alpha: float, beta: float) -> np.ndarray:
+    obs = np.zeros(OBS_SIZE, dtype=np.float32)
+    obs[1], obs[2], obs[4] = math.sin(alpha), math.cos(alpha), beta
+    return obs
+
+
+def test_swing_up_margin_grows_by_the_height_missed_once_per_swing(
+    policies: dict[str, Any]
+) -> None:
+    """A swing whose pump reached its target below the horizontal and that then turns back at
+    alpha = 0.6 rad (outside the 0.349 rad catch window) raises the energy margin by
+    h_aim - (1 + cos 0.6) / 2 once, however often the noisy rate flips sign there; a swing still
+    being pumped up (energy below the target at the bottom) raises nothing; the margin never
+    exceeds its limit."""
+    policy = policies["swing_up_pd"]
+    p = policy.params
+    upright = p.pendulum_mass * p.gravity * p.pendulum_length
+    fast = math.sqrt(2 * 1.6 * upright / p.pendulum_pivot_inertia)  # E > 1.5 E_up at the bottom
+    aim = 0.5 * (1 + math.cos(0.5 * policy.catch_angle))
+    _, state = policy.predict(_observation(math.pi, 1.0))  # hanging, little energy: not armed
+    assert state[0, -3] == 0.0 and state[0, -1] == 0.0
+    for beta in (0.5, -0.5):  # a low-energy swing turning at 0.6 rad: nothing
+        _, state = policy.predict(_observation(0.6, beta), state)
+    assert state[0, -3] == 0.0
+    _, state = policy.predict(_observation(math.pi, fast), state)  # at the target: armed
+    assert state[0, -1] == 1.0
+    for beta in (0.5, -0.01, 0.01, -0.01, -0.5):  # turning at 0.6 rad with a chattering rate
+        _, state = policy.predict(_observation(0.6, beta), state)
+    shortfall = aim - 0.5 * (1 + math.cos(0.6))
+    assert state[0, -3] == pytest.approx(shortfall, rel=1e-6)
+    assert state[0, -1] == 0.0
+    for alpha, beta in ((math.pi, -fast), (-0.6, -0.5), (-0.6, 0.5)):  # the next swing
+        _, state = policy.predict(_observation(alpha, beta), state)
+    assert state[0, -3] == pytest.approx(2 * shortfall, rel=1e-6)
+    for _ in range(60):  # swings that always fall 0.9 rad short: capped
+        for alpha, beta in ((math.pi, fast), (0.9, 1.0), (0.9, -1.0)):
+            _, state = policy.predict(_observation(alpha, beta), state)
+    assert state[0, -3] == policy.max_energy_margin
+
+
+def test_swing_up_margin_raises_the_pump_target(policies: dict[str, Any]) -> None:
+    """The margin m scales the pump's target to (1 + m) E_up and its limit to a_max (1 + k_a m):
+    a pendulum at the upright energy gets no pump command with m = 0 and the raised full one
+    with m = 0.5 (rigid-arm conversion, arm at rest, no centring or compensation: the command
+    is the pump alone)."""
+    base = policies["swing_up_pd"]
+    options = dict(linearize_arm=False, compensate_arm_effects=False, adapt_margin=False,
+                   centring_stiffness=0.0, centring_damping=0.0)
+    p = base.params
+    upright = p.pendulum_mass * p.gravity * p.pendulum_length
+    beta = math.sqrt(2 * upright / p.pendulum_pivot_inertia)  # E = E_up at the bottom
+    at_upright_energy = _observation(math.pi, beta)
+    exact = EnergySwingUpPolicy(base.catch_policy, p, **options)
+    with_margin = EnergySwingUpPolicy(base.catch_policy, p, energy_margin=0.5,
+                                      max_energy_margin=0.5, **options)
+    assert exact.predict(at_upright_energy)[0][0] == pytest.approx(0.0, abs=1e-6)
+    volts = with_margin.predict(at_upright_energy)[0][0] * p.voltage_limit
+    limit = with_margin.max_acceleration * (1 + with_margin.margin_acceleration_gain * 0.5)
+    full_pump = p.motor_resistance * (p.arm_inertia + p.pendulum_mass * p.arm_length**2) * (
+        limit / p.arm_length) / p.motor_constant
+    assert volts == pytest.approx(full_pump, rel=1e-5)
