@@ -83,6 +83,7 @@ from experiments.table2 import (
     CONTROL_PERIOD,
     Job,
     case_summary,
+    episode_variation,
     run_job,
     validate_duration,
     validate_seeds,
@@ -279,7 +280,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         for protocol in PROTOCOLS:
             result = next(job_results)
             row[protocol] = {
-                key: case_summary(CASE_NAMES[key], result.rollout, result.rows[key])
+                key: case_summary(
+                    CASE_NAMES[key], result.rollout, result.rows[key],
+                    varies=episode_variation(variant.scenario, PROTOCOLS[protocol] is not None),
+                )
                 for key in CASES
             }
         variants[name] = row

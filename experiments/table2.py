@@ -3,6 +3,7 @@
 Usage::
 
     python -m experiments.table2 --out DIR [--seeds 0 1 2 3 4] [--duration 30] [--scenario nominal]
+                                 [--after-catch] [--start-state THETA ALPHA OMEGA BETA]
 
 Protocol (the paper's section 5, PAPER-NOTES "The experiment protocol"): every episode is one
 ``rip_gym/RIPSwingUp-v1`` episode of ``--duration`` seconds at 1 kHz, starting with the pendulum
@@ -26,6 +27,15 @@ Cases (PAPER-NOTES item 8 for the paper's values):
 * ``"4u"`` (not in the paper) the nominal EID-LQR design on a plant whose every physical parameter
   is drawn within +-20 % per episode: scenario ``"uncertain"`` (for another ``--scenario``, that
   scenario with the same randomization added).
+* ``"2d"``, ``"3d"`` (not in the paper) cases 2 and 3 designed on the model with the plant's known
+  viscous damping (:func:`baselines.design.design_eid_lqr` with ``include_damping=True``, on the
+  env's nominal plant); the paper designs without it. Only where the nominal plant has viscous
+  damping (not on ``--scenario ideal``, where the two designs are the same).
+
+Protocols: from hanging (default, the paper's); ``--after-catch``: every episode starts just after
+a catch, at the start state ``rip_gym/RIPTrack-v1`` draws for its seed (theta, omega, beta in
++-0.05, alpha in +-0.349 rad, so the tracking phase starts at t = 0 and the seeds are different
+episodes); ``--start-state`` (a testing aid): every episode from one given state.
 
 Metrics, per case over the seeds:
 
@@ -33,8 +43,12 @@ Metrics, per case over the seeds:
   alpha wrapped to [-pi, pi)) over the samples of the tracking phase, from t0 to the end of the
   episode or to its termination, both included. ``ase`` is the mean over the seeds whose episode
   reached the catch, ``ase_ci95`` the half-width of the two-sided 95 % Student-t interval of that
-  mean (None with fewer than two such seeds), ``ase_per_seed`` one value per seed (None: never
-  caught). A pendulum that falls after the catch is not taken out: its ASE includes the fall.
+  mean over distinct episodes (None with fewer than two: e.g. every seed started from one
+  ``--start-state`` on a plant that draws nothing per episode is one episode repeated),
+  ``ase_per_seed`` one value per seed (None: never caught). A pendulum that falls after the catch
+  is not taken out: its ASE includes the fall.
+* ``distinct_episodes``: how many of the episodes differ, and ``varies``: what differs between
+  them (start state, plant parameters, encoder noise, impulse times, design parameters).
 * ``falls``: episodes that were terminated (the arm left ``|theta| <= pi``, or the state became
   non-finite) or in which ``|alpha| > pi/2`` (below the horizontal) at some sample after the catch.
 * ``catches``: episodes that reached the catch; ``episodes``: seeds run.
@@ -43,12 +57,13 @@ Results in ``--out``, each written atomically (temporary file, then ``os.replace
 
 * ``table2.json``::
 
-    {"cases": {"1" | "2" | "3" | "4" | "4u": {"name", "ase", "ase_ci95", "falls", "episodes",
-                                              "catches", "ase_per_seed"}},
+    {"cases": {"1" | "2" | "3" | "4" | "4u" [| "2d" | "3d"]: {"name", "ase", "ase_ci95", "falls",
+                "episodes", "distinct_episodes", "varies", "catches", "ase_per_seed"}},
      "paper": {"1": 0.0817, "2": 0.0122, "3": 0.0061, "4": 0.0062},
      "gains": {"paper_model": {"K": [4], "L": [[2] x 4]},    # printed eq. (7), paper's poles
                "design": {"K": [4], "L": [[2] x 4], "tau"}},  # corrected model: what cases 2-3 use
-     "scenario": Scenario.to_dict() of --scenario, "seeds", "duration", "git", "command"}
+     "scenario": Scenario.to_dict() of --scenario, "protocol", "seeds", "duration", "git",
+     "command"}
 
   Gains in the paper's convention ``u = u_d + K e``, ``e = x_d - x``.
 * ``table2.md``: the table (also printed) and generated notes, e.g. when our order of the cases
@@ -80,7 +95,7 @@ import gymnasium as gym
 import numpy as np
 
 import rip_gym
-from baselines import EIDLQRPolicy, EnergySwingUpPolicy
+from baselines import EIDLQRPolicy, EnergySwingUpPolicy, LQRPolicy
 from baselines.design import PAPER_OBSERVER_POLES, design_eid_lqr
 from experiments.common import (
     Controller,
@@ -101,6 +116,8 @@ from experiments.common import (
 from rip_gym.params import UNCERTAIN_PARAM_NAMES
 
 ENV_ID = "rip_gym/RIPSwingUp-v1"
+AFTER_CATCH_ENV_ID = "rip_gym/RIPTrack-v1"
+"""The env of ``--after-catch``: its start state is drawn per seed just inside the catch angle."""
 CONTROL_PERIOD = 1e-3
 """Control period of the env's default configuration [s] (1 kHz, the paper's sampling)."""
 
@@ -113,7 +130,11 @@ CASE_NAMES = {
     "3": "EID-LQR",
     "4": "EID-LQR, design parameters +-20 %",
     "4u": "EID-LQR (nominal design), plant parameters +-20 %",
+    "2d": "LQR (no EID), design with viscous damping",
+    "3d": "EID-LQR, design with viscous damping",
 }
+DAMPED_DESIGN_CASES = ("2d", "3d")
+"""The cases designed with the known viscous damping, run where the nominal plant has it."""
 CASE4_RANGES = {name: 0.2 for name in UNCERTAIN_PARAM_NAMES}
 """Relative half-ranges of case 4's design parameters (and of case 4u's plant)."""
 CASE4_SEED_OFFSET = 10_000
@@ -144,6 +165,9 @@ class Args:
     workers: int = 2
     """processes for the roll-outs (1: all in this one); cases 1-3, case 4 and case 4u are
     three jobs"""
+    after_catch: bool = False
+    """start every episode just after a catch instead of hanging: at the start state
+    rip_gym/RIPTrack-v1 draws for its seed (alpha within +-0.349 rad), tracking from t = 0"""
     start_state: list[float] | None = field(
         default=None, metadata={"nargs": 4, "metavar": ("THETA", "ALPHA", "OMEGA", "BETA")}
     )
@@ -159,6 +183,8 @@ class Args:
                 f"--scenario: expected one of {sorted(rip_gym.SCENARIOS)}, got {self.scenario!r}"
             )
         validate_workers_and_start(self.workers, self.start_state)
+        if self.after_catch and self.start_state is not None:
+            raise ValueError("--after-catch: expected either --after-catch or --start-state, got both")
 
 
 def validate_seeds(seeds: Sequence[int]) -> None:
@@ -207,33 +233,65 @@ def make_env(
     scenario: rip_gym.Scenario,
     steps: int,
     params: rip_gym.QubeServo2Params | None = None,
+    after_catch: bool = False,
 ) -> Any:
-    """The native vector RIPSwingUp env with episodes of ``steps`` control periods, on ``params``
-    (default: the nominal QUBE-Servo 2) under ``scenario``."""
+    """The native vector env with episodes of ``steps`` control periods, on ``params`` (default:
+    the nominal QUBE-Servo 2) under ``scenario``: RIPSwingUp from hanging, or with
+    ``after_catch`` RIPTrack (start drawn just inside the catch angle; the env's own fall
+    termination off, so that the protocol's fall rule applies)."""
+    env_id = AFTER_CATCH_ENV_ID if after_catch else ENV_ID
+    options: dict[str, Any] = {"fall_angle": None} if after_catch else {}
     env: Any = gym.make_vec(
-        ENV_ID,
+        env_id,
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
         scenario=scenario,
         params=params,
         max_episode_steps=steps,
+        **options,
     )
     if not math.isclose(env.dt, CONTROL_PERIOD):
         raise RuntimeError(
-            f"{ENV_ID}: expected a control period of {CONTROL_PERIOD} s, got {env.dt}"
+            f"{env_id}: expected a control period of {CONTROL_PERIOD} s, got {env.dt}"
         )
     return env
 
 
-def case_summary(name: str, result: Rollout, rows: range) -> dict[str, Any]:
-    """The table entry of one case from the sub-envs ``rows`` of ``result``."""
+def episode_variation(
+    scenario: rip_gym.Scenario, fixed_start: bool, design_varies: bool = False
+) -> list[str]:
+    """What differs between the episodes of different seeds (empty: they are one episode)."""
+    varies = [] if fixed_start else ["start state"]
+    if scenario.randomize:
+        varies.append("plant parameters")
+    if scenario.measurement_noise > 0:
+        varies.append("encoder noise")
+    if any(impulse.time_jitter > 0 for impulse in scenario.disturbances):
+        varies.append("impulse times")
+    if design_varies:
+        varies.append("design parameters")
+    return varies
+
+
+def case_summary(
+    name: str, result: Rollout, rows: range, varies: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """The table entry of one case from the sub-envs ``rows`` of ``result``.
+
+    ``varies`` says what differs between the episodes (:func:`episode_variation`); when nothing
+    does, the episodes are one episode repeated: ``distinct_episodes`` is 1 and there is no
+    confidence interval. None (default) takes the episodes as distinct.
+    """
     per_seed = [result.ase(row) for row in rows]
+    distinct = len(rows) if varies is None or varies else min(len(rows), 1)
     return {
         "name": name,
         "ase": mean_or_none(per_seed),
-        "ase_ci95": ci95_halfwidth(per_seed),
+        "ase_ci95": ci95_halfwidth(per_seed) if distinct >= 2 else None,
         "falls": sum(result.fell(row) for row in rows),
         "episodes": len(rows),
+        "distinct_episodes": distinct,
+        "varies": list(varies) if varies is not None else None,
         "catches": int(sum(result.caught[row] for row in rows)),
         "ase_per_seed": per_seed,
     }
@@ -246,19 +304,19 @@ def _number(value: float | None) -> str:
 def markdown_table(cases: dict[str, dict[str, Any]]) -> str:
     """The markdown table of the cases (ours next to the paper's)."""
     lines = [
-        "| case | controller | ASE ours [rad²] | falls / episodes | catches | ASE paper [rad²] |",
-        "|---|---|---|---|---|---|",
+        "| case | controller | ASE ours [rad²] | 95 % CI ± | n | falls / episodes | catches | "
+        "ASE paper [rad²] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, case in cases.items():
-        ours = _number(case["ase"])
-        if case["ase_ci95"] is not None:
-            ours += f" ± {case['ase_ci95']:.2g}"
-        elif case["ase"] is None:
-            ours = "n/a (never caught)"
+        ours = "n/a (never caught)" if case["ase"] is None else _number(case["ase"])
+        interval = "n/a" if case["ase_ci95"] is None else f"{case['ase_ci95']:.2g}"
+        distinct = case.get("distinct_episodes", case["episodes"])
         paper = _number(PAPER_ASE.get(key)) if key in PAPER_ASE else "—"
         lines.append(
-            f"| {key} | {case['name']} | {ours} | {case['falls']} / {case['episodes']} | "
-            f"{case['catches']} / {case['episodes']} | {paper} |"
+            f"| {key} | {case['name']} | {ours} | {interval} | {distinct} | "
+            f"{case['falls']} / {case['episodes']} | {case['catches']} / {case['episodes']} | "
+            f"{paper} |"
         )
     return "\n".join(lines)
 
@@ -348,6 +406,7 @@ class Job:
     seeds: tuple[int, ...]
     steps: int
     start_state: tuple[float, ...] | None = None
+    after_catch: bool = False
     case4_models: tuple[rip_gym.QubeServo2Params, ...] = ()
     """Case 4's design parameters, one per seed."""
     params: rip_gym.QubeServo2Params | None = None
@@ -375,6 +434,12 @@ def case_controllers(
         return [Controller(EnergySwingUpPolicy.from_env(env, catch="lqr"), block)]
     if key in ("3", "4u"):  # 4u: the nominal design, on the uncertain plant of its env
         return [Controller(EnergySwingUpPolicy.from_env(env, catch="eid_lqr"), block, EID_COLUMN)]
+    if key in DAMPED_DESIGN_CASES:
+        plant = getattr(env, "unwrapped", env).config.nominal_plant
+        policy_class = LQRPolicy if key == "2d" else EIDLQRPolicy
+        catch = policy_class.from_env(env, params=plant, include_damping=True)
+        eid_column = EID_COLUMN if key == "3d" else None
+        return [Controller(EnergySwingUpPolicy.from_env(env, catch=catch), block, eid_column)]
     if key != "4":
         raise ValueError(f"key: expected a case of {list(CASE_NAMES)}, got {key!r}")
     controllers = []
@@ -398,7 +463,7 @@ def case_controllers(
 def run_job(job: Job) -> JobResult:
     """Build the env and controllers of ``job`` and roll one episode per sub-env out."""
     n_seeds = len(job.seeds)
-    env = make_env(len(job.cases) * n_seeds, job.scenario, job.steps, job.params)
+    env = make_env(len(job.cases) * n_seeds, job.scenario, job.steps, job.params, job.after_catch)
     controllers: list[Controller] = []
     rows: dict[str, range] = {}
     notes: list[str] = []
@@ -437,6 +502,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     uncertain = uncertain_scenario(scenario)
     start_state = None if args.start_state is None else tuple(args.start_state)
     nominal = rip_gym.QubeServo2Params()
+    nominal_plant = scenario.switch_effects(nominal)
+    damped = nominal_plant.arm_damping > 0 or nominal_plant.pendulum_damping > 0
+    protocol = "after_catch" if args.after_catch else ("swing_up" if start_state is None else "start_state")
 
     # --- seeding: every case runs, for each seed s, the episode of the env reset with seed s;
     # case 4's design model for seed s comes from its own generator, independent of the episodes
@@ -447,20 +515,27 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         for seed in seeds
     )
 
-    # --- roll-outs: three jobs (cases 1-3 / case 4, one policy per seed / case 4u), in parallel
+    # --- roll-outs: three jobs (cases 1-3 [with 2d, 3d] / case 4, one policy per seed / case
+    # 4u), in parallel
+    first = ("1", "2", "3") + (DAMPED_DESIGN_CASES if damped else ())
+    after = args.after_catch
     jobs = [
-        Job(("1", "2", "3"), scenario, seeds, steps, start_state),
-        Job(("4",), scenario, seeds, steps, start_state, case4_models),
-        Job(("4u",), uncertain, seeds, steps, start_state),
+        Job(first, scenario, seeds, steps, start_state, after),
+        Job(("4",), scenario, seeds, steps, start_state, after, case4_models),
+        Job(("4u",), uncertain, seeds, steps, start_state, after),
     ]
     job_results = map_jobs(run_job, jobs, args.workers)
     where = {key: (job.rollout, rows) for job in job_results for key, rows in job.rows.items()}
 
     # --- metrics
+    fixed = start_state is not None
     cases = {}
     for key, name in CASE_NAMES.items():
+        if key not in where:
+            continue
         label = name + (f" (scenario {uncertain.name!r})" if key == "4u" else "")
-        cases[key] = case_summary(label, *where[key])
+        varies = episode_variation(uncertain if key == "4u" else scenario, fixed, key == "4")
+        cases[key] = case_summary(label, *where[key], varies=varies)
     paper_design = design_eid_lqr(
         nominal, printed_model=True, observer_poles=PAPER_OBSERVER_POLES, check_theorems=False
     )
@@ -470,8 +545,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "gains": {
             "paper_model": {"K": paper_design.K.tolist(), "L": paper_design.L.tolist()},
             "design": design_eid_lqr(nominal).to_dict(),
+            **(
+                {"design_with_damping": design_eid_lqr(nominal_plant, include_damping=True).to_dict()}
+                if damped else {}
+            ),
         },
         "scenario": scenario.to_dict(),
+        "protocol": protocol,
         "seeds": list(seeds),
         "duration": float(args.duration),
         "git": git_revision(),
@@ -487,25 +567,42 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             0,
             f"Episodes started at --start-state {list(start_state)}, not hanging: not the paper's protocol.",
         )
+    if after:
+        notes.insert(
+            0,
+            "Episodes started just after a catch (rip_gym/RIPTrack-v1's start state for each seed), "
+            "not hanging: not the paper's protocol.",
+        )
+    what = {
+        "swing_up": "swing-up from hanging, catch, tracking",
+        "after_catch": "from just after a catch, tracking",
+        "start_state": f"from {list(start_state or ())}, tracking",
+    }[protocol]
     header = (
         f"# Table 2 in simulation\n\nScenario `{scenario.name}` (case 4u: `{uncertain.name}`), "
-        f"seeds {list(seeds)}, {args.duration:g} s episodes (swing-up, catch, tracking), "
-        f"git `{results['git']}`.\n\n"
+        f"seeds {list(seeds)}, {args.duration:g} s episodes ({what}), git `{results['git']}`.\n\n"
     )
+    variation = sorted({", ".join(case["varies"]) or "nothing" for case in cases.values()})
     legend = (
         "\n\nASE: eq. (41), mean of e_θ² + α² over the tracking phase (t0 to the end or the "
-        "termination), averaged over the caught episodes; ± is the half-width of the 95 % "
-        "Student-t interval. Fall: episode terminated, or |α| > π/2 after the catch. Paper: "
+        "termination), averaged over the caught episodes. 95 % CI ±: the half-width of the "
+        "Student-t interval over the n distinct episodes (n/a when n < 2: episodes that differ "
+        "in nothing are one episode). Between episodes varies: "
+        + "; ".join(
+            f"case {', '.join(k for k, c in cases.items() if (', '.join(c['varies']) or 'nothing') == v)}: {v}"
+            for v in variation
+        )
+        + ". Fall: episode terminated, or |α| > π/2 after the catch. Paper: "
         "hardware results, Table 2 with case 3 read as 0.0061.\n"
     )
     notes_text = "\n## Notes\n\n" + "".join(f"- {note}\n" for note in notes) if notes else ""
     atomic_write_text(out / "table2.md", header + table + legend + notes_text)
-    for key, name in CASE_NAMES.items():
+    for key in cases:
         result, rows = where[key]
         figure = case_figure(
             result.trace(rows.start),
-            f"Case {key}: {name}, seed {seeds[0]}",
-            eid=key in ("3", "4", "4u"),
+            f"Case {key}: {CASE_NAMES[key]}, seed {seeds[0]}",
+            eid=key in ("3", "4", "4u", "3d"),
         )
         atomic_save_figure(figure, out / f"case{key}_seed{seeds[0]}.png", dpi=110)
 

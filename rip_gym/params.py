@@ -25,12 +25,14 @@ paper's Table 1 in all of them, they differ in friction, cable and dead-band:
                 5e-4 N m, cable 1e-3 N m/rad and the QUBE-Servo 3's 0.65 V dead-band
 ==============  ================================================================================
 
-Why ``default`` is gym_brt's damping: the real rig swings up from hanging at +-10 V [1], at a 3 V
-limit in gym_brt's hardware runs [4], and the paper's LQR without EID (case 2) holds and tracks on
-it [1]. With Quanser's values neither the swing-up nor case 2 works in simulation (the pendulum
-damping ratio is 0.18; the arm damping alone destabilizes case 2), while gym_brt's and
-SimuRLacra's values pass every hardware-consistency test. Of the two, gym_brt's is the more
-dissipative one, so the default does not make the plant easier than the identified rigs were.
+Why ``default`` is gym_brt's damping (``tests/test_hardware.py``): on the real rig the energy
+swing-up catches from hanging at +-10 V, the paper's LQR without EID (case 2) holds and tracks
+after the catch, and EID-LQR (case 3) halves its ASE [1]. With Quanser's values case 2 is unstable
+(the unmodelled arm damping puts its linear loop's slowest pole at +0.2 1/s) and this project's
+swing-up does not reach the catch (pendulum damping ratio 0.18; ``python -m experiments.swingup
+--params quanser``). SimuRLacra's values leave nothing for the EID to reject: case 3 is no better
+than case 2. gym_brt's values pass all three. The assumed Coulomb friction and cable torque are
+kept at no more than half of what case 2 tolerates (their docstrings).
 
 References
 ----------
@@ -44,10 +46,8 @@ References
    (+-15 V maximum), 2048 counts/rev quadrature encoders, about 0.65 V motor dead-band
    (documented for the QUBE-Servo 3).
 .. [4] gym_brt, BlueRiverTech/quanser-openai-driver: ``gym_brt/quanser/qube_simulator.py``
-   (``Dr = 0.00027``, ``Dp = 0.00005`` N m s/rad, Table 1's masses, lengths and motor);
-   ``gym_brt/envs/qube_base_env.py`` (``MAX_MOTOR_VOLTAGE = 3``) and ``gym_brt/control/control.py``
-   (``flip_and_hold_policy``: energy pump, then PD hold at 20 degrees, run on the hardware with
-   ``QubeHardware(max_voltage=3.0)``).
+   (``Dr = 0.00027``, ``Dp = 0.00005`` N m s/rad, with Table 1's masses, lengths and motor), the
+   simulator of the rigs its driver runs (``gym_brt/quanser/qube_interfaces.py``).
 .. [5] SimuRLacra, famura/SimuRLacra: ``Pyrado/pyrado/environments/pysim/quanser_qube.py``,
    ``QQubeSim.get_nominal_domain_param``: ``damping_rot_pole=5e-6`` ("original: 0.0015,
    identified: 5e-6"), ``damping_pend_pole=1e-6`` ("original: 0.0005, identified: 1e-6"),

@@ -235,7 +235,10 @@ def test_analyse_impulse_statuses() -> None:
 
 # --- end to end -------------------------------------------------------------------------------
 
-CASE_KEYS = {"name", "ase", "ase_ci95", "falls", "episodes", "catches", "ase_per_seed"}
+CASE_KEYS = {
+    "name", "ase", "ase_ci95", "falls", "episodes", "distinct_episodes", "varies", "catches",
+    "ase_per_seed",
+}
 
 
 def test_table2_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -249,15 +252,21 @@ def test_table2_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
         "paper",
         "gains",
         "scenario",
+        "protocol",
         "seeds",
         "duration",
         "git",
         "command",
     }
-    assert set(written["cases"]) == {"1", "2", "3", "4", "4u"}
+    assert written["protocol"] == "swing_up"
+    # the default plant has viscous damping: cases 2 and 3 also with the damping-aware design
+    assert set(written["cases"]) == {"1", "2", "3", "4", "4u", "2d", "3d"}
+    assert set(written["gains"]) == {"paper_model", "design", "design_with_damping"}
+    assert written["gains"]["design_with_damping"]["K"] != written["gains"]["design"]["K"]
     for case in written["cases"].values():
         assert set(case) == CASE_KEYS
         assert case["episodes"] == 2 and len(case["ase_per_seed"]) == 2
+        assert case["distinct_episodes"] == 2 and "start state" in case["varies"]
         assert 0 <= case["catches"] <= 2 and 0 <= case["falls"] <= 2
     assert written["paper"] == {"1": 0.0817, "2": 0.0122, "3": 0.0061, "4": 0.0062}
     assert len(written["gains"]["paper_model"]["K"]) == 4
@@ -269,7 +278,7 @@ def test_table2_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     expected = {
         "table2.json",
         "table2.md",
-        *(f"case{key}_seed0.png" for key in ("1", "2", "3", "4", "4u")),
+        *(f"case{key}_seed0.png" for key in ("1", "2", "3", "4", "4u", "2d", "3d")),
     }
     assert set(os.listdir(tmp_path)) == expected
     assert "| 3 | EID-LQR |" in (tmp_path / "table2.md").read_text()
@@ -303,10 +312,46 @@ def test_table2_tracking_phase(tmp_path: Path) -> None:
         assert case["catches"] == 2 and case["falls"] == 0
         assert all(0.0 < value < 0.05 for value in case["ase_per_seed"])
         assert case["ase"] == pytest.approx(np.mean(case["ase_per_seed"]))
-        assert case["ase_ci95"] is not None
+    # one start state on a plant that draws nothing: the two seeds are one episode, no interval
+    for key in ("1", "3"):
+        case = results["cases"][key]
+        assert case["distinct_episodes"] == 1 and case["varies"] == []
+        assert case["ase_ci95"] is None
+        assert case["ase_per_seed"][0] == case["ase_per_seed"][1]
+    # case 4's design parameters differ per seed, case 4u's plant: distinct episodes
+    assert results["cases"]["4"]["varies"] == ["design parameters"]
+    assert results["cases"]["4"]["ase_ci95"] is not None
+    assert results["cases"]["4u"]["varies"] == ["plant parameters"]
+    assert "2d" not in results["cases"]  # the ideal plant has no damping: the designs coincide
     assert results["scenario"]["name"] == "ideal"
     assert "ideal+uncertain" in results["cases"]["4u"]["name"]
-    assert "--start-state" in (tmp_path / "table2.md").read_text()
+    table = (tmp_path / "table2.md").read_text()
+    assert "--start-state" in table
+    assert "| 1 | PD |" in table and "| n/a | 1 |" in table  # no CI, n = 1
+    assert "± 0" not in table
+
+
+def test_table2_after_catch_draws_a_start_state_per_seed(tmp_path: Path) -> None:
+    """--after-catch: RIPTrack's start state for each seed, so the seeds are distinct episodes
+    even on the ideal plant, tracked from t = 0."""
+    results = table2.main(
+        ["--out", str(tmp_path), "--seeds", "0", "1", "2", "--duration", "1", "--workers", "1",
+         "--scenario", "ideal", "--after-catch"]
+    )
+    assert results["protocol"] == "after_catch"
+    case = results["cases"]["3"]
+    assert case["catches"] == 3 and case["distinct_episodes"] == 3
+    assert case["varies"] == ["start state"] and case["ase_ci95"] is not None
+    assert len(set(case["ase_per_seed"])) == 3
+    assert "just after a catch" in (tmp_path / "table2.md").read_text()
+
+
+def test_table2_after_catch_excludes_a_start_state(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit):
+        table2.main(["--out", str(tmp_path), "--after-catch", "--start-state", "0", "0.1", "0", "0"])
+    assert "--after-catch" in capsys.readouterr().err
 
 
 def test_disturbance_end_to_end(tmp_path: Path) -> None:
