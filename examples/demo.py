@@ -31,7 +31,7 @@ def run_episode(env_id: str, scenario: str, seed: int, frames: list[np.ndarray] 
     render_mode = "rgb_array" if frames is not None else None
     env = gym.make(env_id, scenario=scenario, render_mode=render_mode)
     observation, info = env.reset(seed=seed)
-    if env_id.endswith("SwingUp-v0"):
+    if "RIPSwingUp" in env_id:
         policy: Any = EnergySwingUpPolicy.from_env(env, catch="eid_lqr")
     else:
         policy = EIDLQRPolicy.from_env(env)
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         "rip_gym/RIPSwingUp-v1": run_episode("rip_gym/RIPSwingUp-v1", args.scenario, args.seed, frames),
     }
     plot(results, args.out / "demo.png")
-    if frames:
+    if frames and len(frames) >= 4:
         import matplotlib.pyplot as plt
 
         strip = np.concatenate([np.concatenate(frames[i : i + 4], axis=1) for i in range(0, len(frames) - 3, 4)])
@@ -151,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
                 f" = {episode['mean_squared_error_tracking_phase']:.4g}"
             )
         print(f"{env_id}: {episode['steps']} steps, terminated={episode['terminated']}, {tracking}")
-    print(f"wrote {args.out / 'demo.png'}" + (f", {args.out / 'frames.png'}" if frames else ""))
+    wrote_frames = bool(frames) and len(frames) >= 4
+    print(f"wrote {args.out / 'demo.png'}" + (f", {args.out / 'frames.png'}" if wrote_frames else ""))
     return 0
 
 

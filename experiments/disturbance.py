@@ -90,6 +90,7 @@ from experiments.common import (
 from experiments.table2 import (
     CONTROL_PERIOD,
     EID_COLUMN,
+    episode_variation,
     make_env,
     validate_duration,
     validate_seeds,
@@ -428,6 +429,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "controllers": controllers,
         "definitions": DEFINITIONS,
         "scenario": scenario.to_dict(),
+        "varies": episode_variation(scenario, start_state is not None),
         "seeds": list(seeds),
         "duration": float(args.duration),
         "git": git_revision(),
@@ -445,6 +447,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     atomic_save_figure(figure, out / f"disturbance_seed{seeds[0]}.png", dpi=110)
     print(summary_table(controllers))
+    varies = ", ".join(results["varies"]) or "nothing (the seeds repeat one episode)"
+    print(f"- {len(seeds)} episodes per controller (seeds {list(seeds)}); between them varies: {varies}.")
     if start_state is not None:
         print(
             f"- Episodes started at --start-state {list(start_state)}, not hanging: not the paper's protocol."

@@ -395,7 +395,7 @@ class _Guarded:
         self.broken = np.zeros(rows, dtype=bool)
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None) -> Any:
-        if state is not None:
+        if state is not None and not math.isfinite(float(np.sum(state))):  # fast path: all finite
             bad = ~np.all(np.isfinite(state), axis=1)
             if bad.any():
                 self.broken |= bad
@@ -403,8 +403,8 @@ class _Guarded:
                 start = bad if episode_start is None else (bad | np.asarray(episode_start, dtype=bool))
                 episode_start = start
         action, memory = self.policy.predict(observation, state, episode_start)
-        bad = ~np.all(np.isfinite(action), axis=1)
-        if bad.any():
+        if not math.isfinite(float(np.sum(action))):  # actions are clipped: a sum is finite or NaN
+            bad = ~np.all(np.isfinite(action), axis=1)
             self.broken |= bad
             action = np.where(bad[:, None], 0.0, action).astype(np.float32)
         return action, memory

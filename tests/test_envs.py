@@ -117,6 +117,54 @@ def test_registered_specs(env_id: str, env_class: type, max_steps: int) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("name", ["RIPTrack", "RIPSwingUp"])
+def test_versions_keep_their_plants(name: str) -> None:
+    """v1 simulates the default plant; v0 keeps the plant it had (preset rip_gym_v0), in the
+    single and the vector env, and a params argument still overrides it. Gymnasium warns that
+    v0 is out of date."""
+    with pytest.warns(DeprecationWarning, match="out of date"):
+        v0 = gym.make(f"rip_gym/{name}-v0")
+    v1 = gym.make(f"rip_gym/{name}-v1")
+    with pytest.warns(DeprecationWarning, match="out of date"):
+        vector_v0 = gym.make_vec(
+            f"rip_gym/{name}-v0", num_envs=2, vectorization_mode="vector_entry_point"
+        )
+    try:
+        assert v0.unwrapped.config.params == QubeServo2Params.preset("rip_gym_v0")
+        assert v1.unwrapped.config.params == QubeServo2Params()
+        assert vector_v0.unwrapped.config.params == QubeServo2Params.preset("rip_gym_v0")
+        with pytest.warns(DeprecationWarning), gym.make(
+            f"rip_gym/{name}-v0", params="quanser"
+        ) as overridden:
+            assert overridden.unwrapped.config.params == QubeServo2Params.preset("quanser")
+    finally:
+        v0.close(), v1.close(), vector_v0.close()
+
+
+@pytest.mark.parametrize(
+    "params, expected",
+    [("gym_brt", QubeServo2Params.preset("gym_brt")), ({"arm_damping": 1e-4},
+     QubeServo2Params(arm_damping=1e-4)), (None, QubeServo2Params())],
+)
+def test_params_argument_forms(params: Any, expected: QubeServo2Params) -> None:
+    with gym.make(TRACK_ID, params=params) as env:
+        assert env.unwrapped.config.params == expected
+
+
+def test_params_from_a_json_file(tmp_path: Any) -> None:
+    path = QubeServo2Params.preset("simurlacra").to_json(tmp_path / "plant.json")
+    with gym.make(TRACK_ID, params=str(path)) as env:
+        assert env.unwrapped.config.params == QubeServo2Params.preset("simurlacra")
+    with gym.make(TRACK_ID, params=path) as env:
+        assert env.unwrapped.config.params == QubeServo2Params.preset("simurlacra")
+
+
+@pytest.mark.parametrize("params", ["no_such_preset", "missing.json", 3.0])
+def test_bad_params_argument_names_it(params: Any) -> None:
+    with pytest.raises(ValueError, match="params: expected"):
+        gym.make(TRACK_ID, params=params)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_control_period_is_physics_dt_times_decimation(env_id: str) -> None:
     """``env.unwrapped.dt`` is 1 ms by default and 10 ms with ``decimation=10``."""

@@ -378,6 +378,7 @@ def test_disturbance_end_to_end(tmp_path: Path) -> None:
         "controllers",
         "definitions",
         "scenario",
+        "varies",
         "seeds",
         "duration",
         "git",
@@ -385,6 +386,7 @@ def test_disturbance_end_to_end(tmp_path: Path) -> None:
     }
     assert set(written["controllers"]) == {"eid_lqr", "lqr"}
     assert written["scenario"]["name"] == "impulse"
+    assert written["varies"] == []  # one start state, a plant that draws nothing: one episode
     for entry in written["controllers"].values():
         assert set(entry) == {"name", "episodes", "impulses"}
         assert [impulse["time"] for impulse in entry["impulses"]] == [9.0, 15.0]
