@@ -1,6 +1,7 @@
 # Two commands for a fresh machine with Python >= 3.10 and make:
 #   make demo   creates .venv, installs rip-gym, runs the paper's experiments (Table 2, Figs. 3-8),
-#               the one-effect-at-a-time study and the env demonstration, prints the tables
+#               the swing-up benchmark, the margins study, the one-effect-at-a-time study of the
+#               v0 plant and the env demonstration, prints the tables
 #   make test   creates .venv, installs rip-gym with its test extras, runs the tests
 PYTHON ?= python3
 VENV ?= .venv
@@ -24,10 +25,12 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed-demo
 	$(BIN)/python -m experiments.table2 --out $(OUT)/table2
 	$(BIN)/python -m experiments.table2 --out $(OUT)/table2_ideal --scenario ideal
-	$(BIN)/python -m experiments.table2 --out $(OUT)/table2_after_catch --start-state 0 0.1 0 0
+	$(BIN)/python -m experiments.table2 --out $(OUT)/table2_after_catch --after-catch --duration 20
 	$(BIN)/python -m experiments.disturbance --out $(OUT)/disturbance
-	$(BIN)/python -m experiments.disturbance --out $(OUT)/disturbance_after_catch --start-state 0 0.1 0 0
-	$(BIN)/python -m experiments.effects --out $(OUT)/effects
+	$(BIN)/python -m experiments.swingup --episodes 100 --out $(OUT)/swingup
+	$(BIN)/python -m experiments.margins --out $(OUT)/margins
+	$(BIN)/python -m experiments.effects --out $(OUT)/effects_v0 --preset rip_gym_v0
+	$(BIN)/python examples/identify_demo.py --out $(OUT)/identify
 	$(BIN)/python examples/demo.py --out $(OUT)/envs
 
 test: $(VENV)/.installed-test
