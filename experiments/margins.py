@@ -25,7 +25,8 @@ seconds at 1 kHz, tracking ``0.3 sin t`` from t = 0; the start state is drawn pe
 omega, beta uniform in +-0.05, alpha in +-0.349 rad):
 
 * no episode falls (:meth:`experiments.common.Rollout.fell`: the arm beyond |theta| = pi, a
-  non-finite state, or |alpha| > pi/2), and
+  non-finite state, or |alpha| > pi/2; an episode whose controller output or memory turns
+  non-finite, as with far-off ``model_error`` designs, counts as fallen too), and
 * the mean ASE (eq. 41, over the whole episode, which is all tracking phase) over the episodes is
   at most ``--ase-factor`` (default 2) times the same controller's mean ASE on the ideal plant
   over the same seeds (``ideal_ase``).
@@ -39,28 +40,25 @@ evaluation fails whatever it is.
 **Effects** (``--effects``; magnitude [unit], default = ``QubeServo2Params()``'s value,
 reference = what the margin is divided by, search range):
 
-======================  ==================================================================================
-``arm_damping``         D_r [N m s/rad], scenario ideal with ``friction=True`` (the other friction fields 0);
-                        default = reference 2.7e-4; range [2.7e-7, 0.27]
-``pendulum_damping``    D_p [N m s/rad], likewise; default = reference 5e-5; range [5e-8, 0.05]
-``coulomb``             ``arm_coulomb_friction`` [N m], likewise; default = reference 5e-5; range [5e-8, 0.05]
-                        (0.05 N m is the motor's stall torque at 10 V)
-``cable``               ``cable_stiffness`` [N m/rad], ``cable=True``, rest angle 0.2 rad as in the default
-                        plant; default = reference 8e-5; range [8e-8, 0.08]
-``deadband``            ``motor_deadband`` [V], ``deadband=True``; default 0 (no dead-band), reference 0.65 V
-                        (the QUBE-Servo 3's documented dead-band, preset ``rip_gym_v0``); range
-                        [6.5e-4, 10] (at 10 V, the amplifier limit, no voltage reaches the motor)
-``encoder_resolution``  angle of one encoder count [rad], ``quantization=True`` with
-                        ``encoder_counts = max(1, round(2 pi / m))``; default = reference 2 pi / 2048;
-                        range [2 pi / 2048 / 1000, 2 pi / 8] (8 counts per revolution)
-``actuation_delay``     [s], whole control periods of 1 ms (scenario ``actuation_delay``); default 0,
-                        reference 1e-3 s (one period); integer range [0, 1000] periods
-``sensor_noise``        standard deviation of the encoder noise on both angles [rad] (scenario
-                        ``measurement_noise``); default 0, reference 0.002 rad (scenario ``noisy``);
-                        range [2e-6, 2]
-``model_error``         relative error e of the design model [1]; default 0, reference 0.2 (the paper's
-                        +-20 % of case 4); range [2e-4, 0.95]. See below.
-======================  ==================================================================================
+* ``arm_damping``: D_r [N m s/rad], scenario ideal with ``friction=True`` (the other friction
+  fields 0); default = reference 2.7e-4; range [2.7e-7, 0.27].
+* ``pendulum_damping``: D_p [N m s/rad], likewise; default = reference 5e-5; range [5e-8, 0.05].
+* ``coulomb``: ``arm_coulomb_friction`` [N m], likewise; default = reference 5e-5; range
+  [5e-8, 0.05] (0.05 N m is about the motor's stall torque at 10 V).
+* ``cable``: ``cable_stiffness`` [N m/rad], ``cable=True``, rest angle 0.2 rad as in the default
+  plant; default = reference 8e-5; range [8e-8, 0.08].
+* ``deadband``: ``motor_deadband`` [V], ``deadband=True``; default 0 (no dead-band), reference
+  0.65 V (the QUBE-Servo 3's documented dead-band, preset ``rip_gym_v0``); range [6.5e-4, 10]
+  (at 10 V, the amplifier limit, no voltage reaches the motor).
+* ``encoder_resolution``: angle m of one encoder count [rad], ``quantization=True`` with
+  ``encoder_counts = max(1, round(2 pi / m))``; default = reference 2 pi / 2048; range
+  [2 pi / 2048 / 1000, 2 pi / 8] (8 counts per revolution).
+* ``actuation_delay`` [s]: whole control periods of 1 ms (scenario ``actuation_delay``);
+  default 0, reference 1e-3 s (one period); integer range [0, 1000] periods.
+* ``sensor_noise``: standard deviation of the encoder noise on both angles [rad] (scenario
+  ``measurement_noise``); default 0, reference 0.002 rad (scenario ``noisy``); range [2e-6, 2].
+* ``model_error``: relative error e of the design model [relative]; default 0, reference 0.2
+  (the paper's +-20 % of case 4); range [2e-4, 0.95]. See below.
 
 ``model_error``: the plant is the ideal plant; the controller is designed on
 ``QubeServo2Params.ideal()`` with its rigid-body and motor fields (:data:`MODEL_FIELDS`:
@@ -93,16 +91,20 @@ Outputs in ``--out`` (atomic writes):
     {"effects": {name: {"unit", "nominal", "reference", "description", "search_range": [lo, hi],
                         "search": "geometric" | "integer",
                         "margins": {controller: value}, "relative": {controller: value / reference},
-                        "bracket": {controller: [lo, hi]}, "bound": {controller: null | "above" | "below"},
+                        "bracket": {controller: [lo, hi]},
+                        "bound": {controller: null | "above" | "below"},
+                        "failure": {controller: null | "fall" | "ase"},
                         "evaluations": {controller: [{"magnitude", "holds", "mean_ase", "falls"}]},
                         "notes": [str]}},
      "ideal_ase": {controller: value}, "ideal_falls": {controller: int},
      "criteria": {...text...}, "controllers": {key: name}, "seeds", "duration", "ase_factor",
      "steps", "run_time_s", "git", "command"}
 
-* ``margins.md``: the table (effects x controllers; each cell the margin with its unit and its
-  ratio to the default, or to the reference for the zero-default effects; ``>`` marks a lower
-  bound, ``<`` an upper bound), also printed;
+  ``failure`` says why the first failing magnitude (``bracket[1]``) fails: episodes fell, or only
+  the ASE criterion; null with ``bound = "above"``.
+* ``margins.md``: the table (effects x controllers; each cell the margin with its unit, its
+  ratio to the default, or to the reference for the zero-default effects, and the failure;
+  ``>`` marks a lower bound, ``<`` an upper bound), also printed;
 * ``margins.png``: the margins relative to the default (reference) on a log scale, one marker per
   controller and effect, with a vertical line at 1, the default plant's value.
 
@@ -206,51 +208,89 @@ def _effect_table() -> dict[str, Effect]:
         effect.name: effect
         for effect in (
             Effect(
-                "arm_damping", "N m s/rad", d.arm_damping, d.arm_damping,
-                d.arm_damping / 1000, d.arm_damping * 1000,
+                "arm_damping",
+                "N m s/rad",
+                d.arm_damping,
+                d.arm_damping,
+                d.arm_damping / 1000,
+                d.arm_damping * 1000,
                 "viscous arm damping D_r (ideal plant, friction on, no pendulum damping or Coulomb friction)",
             ),
             Effect(
-                "pendulum_damping", "N m s/rad", d.pendulum_damping, d.pendulum_damping,
-                d.pendulum_damping / 1000, d.pendulum_damping * 1000,
+                "pendulum_damping",
+                "N m s/rad",
+                d.pendulum_damping,
+                d.pendulum_damping,
+                d.pendulum_damping / 1000,
+                d.pendulum_damping * 1000,
                 "viscous pendulum damping D_p (ideal plant, friction on, no arm damping or Coulomb friction)",
             ),
             Effect(
-                "coulomb", "N m", d.arm_coulomb_friction, d.arm_coulomb_friction,
-                d.arm_coulomb_friction / 1000, d.arm_coulomb_friction * 1000,
+                "coulomb",
+                "N m",
+                d.arm_coulomb_friction,
+                d.arm_coulomb_friction,
+                d.arm_coulomb_friction / 1000,
+                d.arm_coulomb_friction * 1000,
                 "Coulomb friction on the arm, arm_coulomb_friction (ideal plant, friction on, no viscous damping)",
             ),
             Effect(
-                "cable", "N m/rad", d.cable_stiffness, d.cable_stiffness,
-                d.cable_stiffness / 1000, d.cable_stiffness * 1000,
+                "cable",
+                "N m/rad",
+                d.cable_stiffness,
+                d.cable_stiffness,
+                d.cable_stiffness / 1000,
+                d.cable_stiffness * 1000,
                 f"encoder-cable stiffness cable_stiffness, rest angle {d.cable_rest_angle:g} rad (ideal plant, cable on)",
             ),
             Effect(
-                "deadband", "V", d.motor_deadband, _DEADBAND_REFERENCE,
-                _DEADBAND_REFERENCE / 1000, d.voltage_limit,
+                "deadband",
+                "V",
+                d.motor_deadband,
+                _DEADBAND_REFERENCE,
+                _DEADBAND_REFERENCE / 1000,
+                d.voltage_limit,
                 "amplifier dead-band motor_deadband (ideal plant, dead-band on); reference: the "
                 f"QUBE-Servo 3's {_DEADBAND_REFERENCE:g} V (preset rip_gym_v0)",
             ),
             Effect(
-                "encoder_resolution", "rad", _RESOLUTION, _RESOLUTION,
-                _RESOLUTION / 1000, 2 * math.pi / 8,
+                "encoder_resolution",
+                "rad",
+                _RESOLUTION,
+                _RESOLUTION,
+                _RESOLUTION / 1000,
+                2 * math.pi / 8,
                 "angle of one encoder count, encoder_counts = max(1, round(2 pi / magnitude)) "
                 "(ideal plant, quantization on)",
             ),
             Effect(
-                "actuation_delay", "s", 0.0, CONTROL_PERIOD, 0.0, 1000 * CONTROL_PERIOD,
+                "actuation_delay",
+                "s",
+                0.0,
+                CONTROL_PERIOD,
+                0.0,
+                1000 * CONTROL_PERIOD,
                 "actuation delay in whole control periods of 1 ms (scenario actuation_delay); "
                 "reference: one period",
                 integer=True,
             ),
             Effect(
-                "sensor_noise", "rad", 0.0, _NOISE_REFERENCE,
-                _NOISE_REFERENCE / 1000, _NOISE_REFERENCE * 1000,
+                "sensor_noise",
+                "rad",
+                0.0,
+                _NOISE_REFERENCE,
+                _NOISE_REFERENCE / 1000,
+                _NOISE_REFERENCE * 1000,
                 "standard deviation of the Gaussian noise on both encoder angles (scenario "
                 f"measurement_noise); reference: the noisy scenario's {_NOISE_REFERENCE:g} rad",
             ),
             Effect(
-                "model_error", "1", 0.0, 0.2, 2e-4, 0.95,
+                "model_error",
+                "relative",
+                0.0,
+                0.2,
+                2e-4,
+                0.95,
                 "design model's rigid-body and motor fields (MODEL_FIELDS) all scaled by 1 + e and, "
                 "separately, by 1 - e, on the ideal plant; holds only if both hold; reference: the "
                 "paper's +-20 % (case 4)",
@@ -304,7 +344,9 @@ def effect_plant(
         magnitude, bool
     )
     if not number or not math.isfinite(magnitude) or magnitude < 0:
-        raise ValueError(f"magnitude: expected a finite number >= 0 for {effect}, got {magnitude!r}")
+        raise ValueError(
+            f"magnitude: expected a finite number >= 0 for {effect}, got {magnitude!r}"
+        )
     m = float(magnitude)
     ideal = rip_gym.get_scenario("ideal")
     params = _IDEAL
@@ -321,7 +363,9 @@ def effect_plant(
         params = _IDEAL.replace(motor_deadband=m)
     elif effect == "encoder_resolution":
         if m <= 0:
-            raise ValueError(f"magnitude: expected an encoder resolution > 0 rad, got {magnitude!r}")
+            raise ValueError(
+                f"magnitude: expected an encoder resolution > 0 rad, got {magnitude!r}"
+            )
         scenario = ideal.replace(name="ideal+quantization", quantization=True)
         params = _IDEAL.replace(encoder_counts=max(1, round(2 * math.pi / m)))
     elif effect == "actuation_delay":
@@ -352,7 +396,9 @@ class Verdict(NamedTuple):
     """Episodes that fell (model_error: over both directions)."""
 
 
-def _make_env(num_envs: int, scenario: rip_gym.Scenario, params: QubeServo2Params, steps: int) -> Any:
+def _make_env(
+    num_envs: int, scenario: rip_gym.Scenario, params: QubeServo2Params, steps: int
+) -> Any:
     env: Any = gym.make_vec(
         ENV_ID,
         num_envs=num_envs,
@@ -363,7 +409,9 @@ def _make_env(num_envs: int, scenario: rip_gym.Scenario, params: QubeServo2Param
         fall_angle=FALL_ANGLE,
     )
     if not math.isclose(env.dt, CONTROL_PERIOD):
-        raise RuntimeError(f"{ENV_ID}: expected a control period of {CONTROL_PERIOD} s, got {env.dt}")
+        raise RuntimeError(
+            f"{ENV_ID}: expected a control period of {CONTROL_PERIOD} s, got {env.dt}"
+        )
     return env
 
 
@@ -373,7 +421,9 @@ def _policy(controller: str, env: Any, design: QubeServo2Params, notes: list[str
     try:
         return cls.from_env(env, params=design)
     except ValueError as error:
-        notes.append(f"{controller}: the design model fails the theorem checks ({error}); designed without them")
+        notes.append(
+            f"{controller}: the design model fails the theorem checks ({error}); designed without them"
+        )
     lqr = LQRPolicy.from_env(env, params=design, check_theorems=False)
     if controller == "pd":
         return PDPolicy(lqr.design.K, lqr.dt, lqr.voltage_limit)
@@ -395,12 +445,16 @@ class _Guarded:
         self.broken = np.zeros(rows, dtype=bool)
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None) -> Any:
-        if state is not None and not math.isfinite(float(np.sum(state))):  # fast path: all finite
+        with np.errstate(invalid="ignore", over="ignore"):  # inf - inf in the sum is expected
+            total = None if state is None else float(np.sum(state))
+        if total is not None and not math.isfinite(total):  # fast path: all finite
             bad = ~np.all(np.isfinite(state), axis=1)
             if bad.any():
                 self.broken |= bad
                 state = np.where(bad[:, None], 0.0, state)
-                start = bad if episode_start is None else (bad | np.asarray(episode_start, dtype=bool))
+                start = (
+                    bad if episode_start is None else (bad | np.asarray(episode_start, dtype=bool))
+                )
                 episode_start = start
         action, memory = self.policy.predict(observation, state, episode_start)
         if not math.isfinite(float(np.sum(action))):  # actions are clipped: a sum is finite or NaN
@@ -428,7 +482,9 @@ def _run(
     steps = _steps(duration)
     env = _make_env(n * len(blocks), scenario, params, steps)
     notes = [] if notes is None else notes
-    policies = [_Guarded(_policy(controller, env, design, notes), n) for controller, design in blocks]
+    policies = [
+        _Guarded(_policy(controller, env, design, notes), n) for controller, design in blocks
+    ]
     controllers = [
         Controller(policy, slice(i * n, (i + 1) * n)) for i, policy in enumerate(policies)
     ]
@@ -438,7 +494,8 @@ def _run(
     for i, policy in enumerate(policies):
         rows = range(i * n, (i + 1) * n)
         values = [result.ase(row) for row in rows]
-        mean = None if any(v is None for v in values) else float(np.mean(values))
+        present = [v for v in values if v is not None]
+        mean = float(np.mean(present)) if len(present) == n else None
         falls = sum(result.fell(row) or bool(policy.broken[j]) for j, row in enumerate(rows))
         summaries.append((mean, int(falls)))
     return summaries
@@ -490,15 +547,19 @@ def holds(
     if ideal_ase is None:
         ideal_ase = ideal_baseline(seeds, duration, (controller,))[controller][0]
     if ideal_ase is None or not math.isfinite(ideal_ase) or ideal_ase <= 0:
-        raise ValueError(f"ideal_ase: expected a mean ASE > 0 on the ideal plant, got {ideal_ase!r}")
-    runs = _run(scenario, params, [(controller, design) for design in designs], seeds, duration, notes)
+        raise ValueError(
+            f"ideal_ase: expected a mean ASE > 0 on the ideal plant, got {ideal_ase!r}"
+        )
+    runs = _run(
+        scenario, params, [(controller, design) for design in designs], seeds, duration, notes
+    )
     limit = ase_factor * ideal_ase
     good = all(
         falls == 0 and mean is not None and math.isfinite(mean) and mean <= limit
         for mean, falls in runs
     )
-    means = [mean for mean, _ in runs]
-    worst = None if any(m is None or not math.isfinite(m) for m in means) else max(means)  # type: ignore[type-var]
+    means = [mean for mean, _ in runs if mean is not None and math.isfinite(mean)]
+    worst = max(means) if len(means) == len(runs) else None
     return Verdict(bool(good), worst, int(sum(falls for _, falls in runs)))
 
 
@@ -573,13 +634,17 @@ def bisect_geometric(
     return Search(lo, (lo, hi), None, evaluations)
 
 
-def bisect_integer(predicate: Callable[[int], bool], low: int, high: int, steps: int = 10) -> Search:
+def bisect_integer(
+    predicate: Callable[[int], bool], low: int, high: int, steps: int = 10
+) -> Search:
     """Largest integer in [low, high] at which ``predicate`` holds, by bisection.
 
     As :func:`bisect_geometric`, with the midpoint ``(lo + hi) // 2``; stops early when the
     bracket is two adjacent integers.
     """
-    if not (isinstance(low, (int, np.integer)) and isinstance(high, (int, np.integer)) and low < high):
+    if not (
+        isinstance(low, (int, np.integer)) and isinstance(high, (int, np.integer)) and low < high
+    ):
         raise ValueError(f"low, high: expected integers low < high, got {low!r}, {high!r}")
     if steps < 0:
         raise ValueError(f"steps: expected an integer >= 0, got {steps!r}")
@@ -625,12 +690,22 @@ def run_search(job: SearchJob) -> dict[str, Any]:
 
     def predicate(magnitude: float) -> bool:
         verdict = holds(
-            job.effect, magnitude, job.controller, job.seeds, job.duration, job.ase_factor,
-            job.ideal_ase, notes,
+            job.effect,
+            magnitude,
+            job.controller,
+            job.seeds,
+            job.duration,
+            job.ase_factor,
+            job.ideal_ase,
+            notes,
         )
         records.append(
-            {"magnitude": magnitude, "holds": verdict.holds, "mean_ase": verdict.mean_ase,
-             "falls": verdict.falls}
+            {
+                "magnitude": magnitude,
+                "holds": verdict.holds,
+                "mean_ase": verdict.mean_ase,
+                "falls": verdict.falls,
+            }
         )
         return verdict.holds
 
@@ -653,10 +728,14 @@ def run_search(job: SearchJob) -> dict[str, Any]:
         )
     else:
         search = bisect_geometric(predicate, effect.low, effect.high, job.steps)
+    first_failing = search.bracket[1]
+    failing = [r for r in records if not r["holds"] and r["magnitude"] == first_failing]
+    failure = None if not failing else ("fall" if failing[0]["falls"] else "ase")
     return {
         "margin": search.margin,
         "bracket": list(search.bracket),
         "bound": search.bound,
+        "failure": failure,
         "evaluations": records,
         "notes": sorted(set(notes)),
     }
@@ -669,26 +748,33 @@ def _relative(value: float | None, effect: Effect) -> float | None:
     return None if value is None else value / effect.reference
 
 
-def _cell(margin: float, bound: str | None, effect: Effect) -> str:
+def _cell(margin: float, bound: str | None, failure: str | None, effect: Effect) -> str:
     mark = {"above": "> ", "below": "< ", None: ""}[bound]
     scale = "default" if effect.nominal else "reference"
     value = "0" if margin == 0 else f"{margin:.1e}"
     ratio = margin / effect.reference
     ratio_text = "0" if ratio == 0 else f"{ratio:.2g}"
-    return f"{mark}{value} {effect.unit} ({mark}{ratio_text}x {scale})"
+    why = {"fall": "; falls", "ase": "; ASE", None: ""}[failure]
+    return f"{mark}{value}{_unit_suffix(effect)} ({mark}{ratio_text}x {scale}{why})"
+
+
+def _unit_suffix(effect: Effect) -> str:
+    return "" if effect.unit == "relative" else f" {effect.unit}"
 
 
 def markdown_table(effects: dict[str, dict[str, Any]], controllers: Sequence[str]) -> str:
     """Effects x controllers: each cell the margin and its ratio to the default (reference)."""
     lines = [
         "| effect [unit] | default | reference | "
-        + " | ".join(CONTROLLERS[c] for c in controllers) + " |",
+        + " | ".join(CONTROLLERS[c] for c in controllers)
+        + " |",
         "|---|---|---|" + "---|" * len(controllers),
     ]
     for name, row in effects.items():
         effect = EFFECTS[name]
         cells = " | ".join(
-            _cell(row["margins"][c], row["bound"][c], effect) for c in controllers
+            _cell(row["margins"][c], row["bound"][c], row["failure"][c], effect)
+            for c in controllers
         )
         lines.append(
             f"| `{name}` [{effect.unit}] | {effect.nominal:.3g} | {effect.reference:.3g} | {cells} |"
@@ -718,21 +804,34 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
                 value, bound = row["bracket"][controller][1], "below"
             marker = {"above": ">", "below": "<", None: markers[controller]}[bound]
             axis.plot(
-                value / effect.reference, y + offset, marker=marker, ls="none",
-                color=colours.get(controller, "k"), ms=7,
+                value / effect.reference,
+                y + offset,
+                marker=marker,
+                ls="none",
+                color=colours.get(controller, "k"),
+                ms=7,
                 label=CONTROLLERS[controller] if y == 0 else None,
             )
     axis.axvline(1.0, color="k", lw=1.0, ls="--")
     axis.set_xscale("log")
     axis.set_yticks(range(len(names)))
     axis.set_yticklabels(
-        [f"{n} ({'default' if EFFECTS[n].nominal else 'ref.'} {EFFECTS[n].reference:.2g} {EFFECTS[n].unit})" for n in names]
+        [
+            f"{n} ({'default' if EFFECTS[n].nominal else 'ref.'} "
+            f"{EFFECTS[n].reference:.2g}{_unit_suffix(EFFECTS[n])})"
+            for n in names
+        ]
     )
     axis.invert_yaxis()
     axis.set_xlabel("margin / default value (reference for zero-default effects)")
     axis.grid(alpha=0.3, which="both", axis="x")
-    axis.legend(loc="best", fontsize="small", title="> lower bound, < upper bound", title_fontsize="small")
-    axis.set_title("Largest effect at which each controller still holds (dashed: the default plant)")
+    axis.legend(
+        loc="best", fontsize="small", title="> lower bound, < upper bound", title_fontsize="small"
+    )
+    axis.set_title(
+        "Largest size of each effect at which a controller holds\n(dashed: the default plant)",
+        fontsize="medium",
+    )
     return figure
 
 
@@ -743,7 +842,10 @@ CRITERIA = {
         "+-0.349 rad drawn per seed): no episode falls and the mean ASE is at most ase_factor x "
         "the controller's mean ASE on the ideal plant over the same seeds"
     ),
-    "fall": "Rollout.fell: terminated (|theta| > pi, non-finite state, or |alpha| > pi/2; the env's fall_angle is pi/2)",
+    "fall": (
+        "Rollout.fell: terminated (|theta| > pi, non-finite state, or |alpha| > pi/2; the env's "
+        "fall_angle is pi/2), or the controller's output or memory turned non-finite"
+    ),
     "ase": "eq. (41): mean of e_theta^2 + alpha^2 over the episode (up to the fall, if any)",
     "design": "every controller is designed on QubeServo2Params.ideal() (model_error: on its scaled copies)",
     "model_error": (
@@ -797,7 +899,9 @@ class Args:
             raise ValueError(f"--ase-factor: expected a finite number > 1, got {self.ase_factor!r}")
         unknown = [name for name in self.effects if name not in EFFECTS]
         if unknown or not self.effects or len(set(self.effects)) != len(self.effects):
-            raise ValueError(f"--effects: expected distinct names from {list(EFFECTS)}, got {self.effects}")
+            raise ValueError(
+                f"--effects: expected distinct names from {list(EFFECTS)}, got {self.effects}"
+            )
         unknown = [name for name in self.controllers if name not in CONTROLLERS]
         if unknown or not self.controllers or len(set(self.controllers)) != len(self.controllers):
             raise ValueError(
@@ -823,11 +927,19 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
     # --- one bisection per (effect, controller), as independent jobs
     jobs = [
-        SearchJob(name, c, seeds, float(args.duration), float(args.ase_factor), ideal[c][0], args.steps)
+        SearchJob(
+            name, c, seeds, float(args.duration), float(args.ase_factor), ideal[c][0], args.steps
+        )
         for name in args.effects
         for c in controllers
     ]
-    searches = iter(map_jobs(run_search, jobs, args.workers))
+    # the model_error bisections (two designs per evaluation) first, so that the pool ends evenly
+    order = sorted(range(len(jobs)), key=lambda i: jobs[i].effect != "model_error")
+    ordered = map_jobs(run_search, [jobs[i] for i in order], args.workers)
+    results_by_job: list[Any] = [None] * len(jobs)
+    for i, result in zip(order, ordered, strict=True):
+        results_by_job[i] = result
+    searches = iter(results_by_job)
 
     effects: dict[str, dict[str, Any]] = {}
     for name in args.effects:
@@ -843,6 +955,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             "relative": {},
             "bracket": {},
             "bound": {},
+            "failure": {},
             "evaluations": {},
             "notes": [],
         }
@@ -852,6 +965,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             row["relative"][c] = _relative(search["margin"], effect)
             row["bracket"][c] = search["bracket"]
             row["bound"][c] = search["bound"]
+            row["failure"][c] = search["failure"]
             row["evaluations"][c] = search["evaluations"]
             row["notes"] += search["notes"]
         effects[name] = row
@@ -887,13 +1001,16 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     notes = [note for row in effects.values() for note in row["notes"]]
     falls = [c for c in controllers if ideal[c][1]]
     if falls:
-        notes.insert(0, f"On the ideal plant itself {', '.join(falls)} had falls: its margins mean nothing.")
+        notes.insert(
+            0, f"On the ideal plant itself {', '.join(falls)} had falls: its margins mean nothing."
+        )
     legend = (
         "\n\nEach cell: the margin (last holding size of the bisection) and its ratio to the "
         "default plant's value, or to the reference for the effects the default plant has not "
         "(deadband 0.65 V, actuation_delay 1 ms, sensor_noise 0.002 rad, model_error 20 %). "
         "`>`: holds even at the top of the search range (a lower bound); `<`: fails even at its "
-        "bottom (an upper bound). Monotonicity is not guaranteed: a bisection reports one "
+        "bottom (an upper bound). `falls` / `ASE`: why the first failing size fails (episodes fell, "
+        "or only the mean ASE exceeded the limit). Monotonicity is not guaranteed: a bisection reports one "
         f"transition. {len(jobs)} bisections in {results['run_time_s']:.0f} s.\n"
     )
     notes_text = "\n## Notes\n\n" + "".join(f"- {note}\n" for note in notes) if notes else ""
