@@ -248,6 +248,17 @@ def markdown_tables(variants: dict[str, dict[str, Any]]) -> str:
             cells = " | ".join(_cell(row[protocol][key]) for key in CASES)
             poles = f"{_pole(row['linear']['2'])} / {_pole(row['linear']['3'])}"
             lines.append(f"| `{name}`: {row['description']} | {cells} | {poles} |")
+        summaries = [row[protocol][key] for row in variants.values() for key in CASES]
+        episodes = {summary["episodes"] for summary in summaries}
+        distinct = {summary["distinct_episodes"] for summary in summaries}
+        varies = sorted({", ".join(summary["varies"]) or "nothing" for summary in summaries})
+        lines += [
+            "",
+            f"n = {'/'.join(map(str, sorted(distinct)))} distinct of "
+            f"{'/'.join(map(str, sorted(episodes)))} episodes per cell; between them varies: "
+            f"{'; '.join(varies)}"
+            + (" (the seeds repeat one episode)" if distinct == {1} else "") + ".",
+        ]
         parts.append("\n".join(lines))
     return "\n\n".join(parts)
 
