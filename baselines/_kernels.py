@@ -71,19 +71,20 @@ def observer_controller_step(
 @numba.njit(cache=True, nogil=True)
 def swing_up_step(
     observations: np.ndarray,
-    margin: np.ndarray,
+    memory: np.ndarray,
     model: np.ndarray,
     law: np.ndarray,
     linearize_arm: bool,
     volts: np.ndarray,
 ) -> None:
-    """Motor voltage of the energy swing-up for every row (see ``EnergySwingUpPolicy``).
+    """Motor voltage of the energy swing-up for every row not yet caught (see
+    ``EnergySwingUpPolicy``); the volts of caught rows are left as they are.
 
     Parameters
     ----------
     observations : (N, 8) env observations.
-    margin : (N,) energy margin m of each row: target ``(1 + m) E_up``, pump limit
-        ``a_max (1 + k_a m)``.
+    memory : (N, S) the policy's memory: column 0 the catch latch, column S - 3 the energy
+        margin m of each row (target ``(1 + m) E_up``, pump limit ``a_max (1 + k_a m)``).
     model : (16,) [J_pivot, m_p g L_p / 2, L_r, J_r + m_p L_r^2, m_p L_p^2 / 4, m_p L_p L_r / 2,
         D_p, R, k_m, D_r, F_c, w_c, k_c, theta_c, dead-band, E_up] from the policy's parameters;
         D_r ... dead-band are zero when the policy does not compensate the arm's friction, cable
@@ -100,7 +101,11 @@ def swing_up_step(
     upright_energy = model[15]
     energy_gain, max_acceleration, stiffness, damping = law[0], law[1], law[2], law[3]
     acceleration_per_margin = law[4]
+    margin_column = memory.shape[1] - 3
     for i in range(observations.shape[0]):
+        if memory[i, 0] != 0.0:
+            continue
+        margin = memory[i, margin_column]
         theta = observations[i, 0]
         sin_a, cos_a = observations[i, 1], observations[i, 2]
         norm = math.sqrt(sin_a * sin_a + cos_a * cos_a)
@@ -109,8 +114,8 @@ def swing_up_step(
         energy = 0.5 * pivot_inertia * beta * beta + gravity_torque * (1.0 + cos_a)
         direction = -beta * cos_a
         sign = 1.0 if direction > 0.0 else (-1.0 if direction < 0.0 else 0.0)
-        limit = max_acceleration * (1.0 + acceleration_per_margin * margin[i])
-        pump = energy_gain * ((1.0 + margin[i]) * upright_energy - energy) * sign
+        limit = max_acceleration * (1.0 + acceleration_per_margin * margin)
+        pump = energy_gain * ((1.0 + margin) * upright_energy - energy) * sign
         pump = min(max(pump, -limit), limit)
         acceleration = pump - arm_length * (stiffness * theta + damping * omega)
         arm_rate = acceleration / arm_length
@@ -145,16 +150,17 @@ def swing_up_step(
 @numba.njit(cache=True, nogil=True)
 def raise_energy_margin(
     observations: np.ndarray,
-    margin: np.ndarray,
-    previous_beta: np.ndarray,
-    armed: np.ndarray,
+    memory: np.ndarray,
     model: np.ndarray,
     settled_energy: float,
     catch_angle: float,
     aim_height: float,
     max_margin: float,
 ) -> None:
-    """Raise each row's energy margin by the height its pendulum fell short of, in place.
+    """Raise each swinging row's energy margin by the height its pendulum fell short of, in place.
+
+    ``memory`` is the swing-up policy's memory: column 0 the catch latch (rows with 1.0 are left
+    alone), the last three columns the margin m, the previous pendulum rate and the armed flag.
 
     A row is armed while its pendulum is below the horizontal with the pump's energy at its
     target (``E >= (1 + m) E_up - settled_energy``): the swing that follows should reach the top.
@@ -163,21 +169,27 @@ def raise_energy_margin(
     ``E_up``) grows by ``aim_height - h``, ``h = (1 + cos alpha) / 2`` the turning point's height
     (0 hanging, 1 upright), up to ``max_margin``, and the row is disarmed. Swings that are still
     being pumped up, and a rate that chatters around zero (encoder noise), raise nothing.
-    ``model`` is the swing-up's model array (see :func:`swing_up_step`); ``previous_beta`` and
-    ``armed`` (1.0 / 0.0) are updated.
+    ``model`` is the swing-up's model array (see :func:`swing_up_step`).
     """
     pivot_inertia, gravity_torque, upright_energy = model[0], model[1], model[15]
+    margin_column = memory.shape[1] - 3
     for i in range(observations.shape[0]):
+        if memory[i, 0] != 0.0:
+            continue
         sin_a, cos_a = observations[i, 1], observations[i, 2]
         norm = math.sqrt(sin_a * sin_a + cos_a * cos_a)
         sin_a, cos_a = sin_a / norm, cos_a / norm
         beta = observations[i, 4]
+        margin = memory[i, margin_column]
         energy = 0.5 * pivot_inertia * beta * beta + gravity_torque * (1.0 + cos_a)
-        if cos_a < 0.0 and energy >= (1.0 + margin[i]) * upright_energy - settled_energy:
-            armed[i] = 1.0
-        turned = (beta > 0.0) != (previous_beta[i] > 0.0)
-        if armed[i] > 0.0 and turned and cos_a > 0.0 and abs(math.atan2(sin_a, cos_a)) > catch_angle:
+        if cos_a < 0.0 and energy >= (1.0 + margin) * upright_energy - settled_energy:
+            memory[i, margin_column + 2] = 1.0
+        turned = (beta > 0.0) != (memory[i, margin_column + 1] > 0.0)
+        if (
+            memory[i, margin_column + 2] > 0.0 and turned and cos_a > 0.0
+            and abs(math.atan2(sin_a, cos_a)) > catch_angle
+        ):
             height = 0.5 * (1.0 + cos_a)
-            margin[i] = min(margin[i] + max(aim_height - height, 0.0), max_margin)
-            armed[i] = 0.0
-        previous_beta[i] = beta
+            memory[i, margin_column] = min(margin + max(aim_height - height, 0.0), max_margin)
+            memory[i, margin_column + 2] = 0.0
+        memory[i, margin_column + 1] = beta

@@ -543,38 +543,25 @@ class EnergySwingUpPolicy(_Policy):
         memory[:, -2] = batch[:, _OBS["beta"]]
         return memory
 
-    def _swing_up_volts(self, batch: np.ndarray, margin: np.ndarray) -> np.ndarray:
-        """Motor voltage [V] of the swing-up law for each row (before the amplifier's limit)."""
-        volts = np.empty(batch.shape[0])
-        swing_up_step(batch, margin, self._model, self._law, self.linearize_arm, volts)
-        return volts
-
     def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
         assert memory is not None
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
-        if newly_caught.any() and self.catch_policy.state_size:
-            memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(
-                batch[newly_caught]
-            )
-        memory[newly_caught, 0] = 1.0
+        if newly_caught.any():
+            if self.catch_policy.state_size:
+                memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(
+                    batch[newly_caught]
+                )
+            memory[newly_caught, 0] = 1.0
         caught = memory[:, 0] == 1.0
 
-        swinging = ~caught
         volts = np.zeros(batch.shape[0])
-        if swinging.any():
-            rows = batch[swinging]
-            margin = memory[swinging, -3].copy()
-            if self.adapt_margin:
-                previous_beta, armed = memory[swinging, -2].copy(), memory[swinging, -1].copy()
-                raise_energy_margin(
-                    rows, margin, previous_beta, armed, self._model,
-                    self.max_acceleration / self.energy_gain, self.catch_angle, self.aim_height,
-                    self.max_energy_margin,
-                )
-                memory[swinging, -3], memory[swinging, -2] = margin, previous_beta
-                memory[swinging, -1] = armed
-            volts[swinging] = self._swing_up_volts(rows, margin)
+        if self.adapt_margin:
+            raise_energy_margin(
+                batch, memory, self._model, self.max_acceleration / self.energy_gain,
+                self.catch_angle, self.aim_height, self.max_energy_margin,
+            )
+        swing_up_step(batch, memory, self._model, self._law, self.linearize_arm, volts)
         if caught.any():
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
             volts[caught] = self.catch_policy._volts(batch[caught], catch_memory)

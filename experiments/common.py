@@ -406,6 +406,8 @@ class Rollout:
         Time of the last sample counted [s]: the termination, or the end of the episode.
     squared_error_sum, tracking_samples : arrays
         Sum of ``e_theta^2 + alpha^2`` and number of samples over the tracking phase.
+    settled_error_sum, settled_samples : arrays
+        The same over the samples at least ``settle_time`` after t0 (zero without one).
     max_tracking_alpha : float array
         Largest |alpha| of the tracking phase [rad] (0 if never caught).
     max_abs_theta : float array
@@ -424,6 +426,8 @@ class Rollout:
     end_time: np.ndarray
     squared_error_sum: np.ndarray
     tracking_samples: np.ndarray
+    settled_error_sum: np.ndarray
+    settled_samples: np.ndarray
     max_tracking_alpha: np.ndarray
     max_abs_theta: np.ndarray
     record_rows: np.ndarray
@@ -433,6 +437,11 @@ class Rollout:
         """ASE (eq. 41) of sub-env ``row`` over its tracking phase; None if it never caught."""
         count = int(self.tracking_samples[row])
         return float(self.squared_error_sum[row] / count) if count else None
+
+    def settled_ase(self, row: int) -> float | None:
+        """ASE of sub-env ``row`` from ``settle_time`` after its catch on; None without samples."""
+        count = int(self.settled_samples[row])
+        return float(self.settled_error_sum[row] / count) if count else None
 
     def fell(self, row: int) -> bool:
         """Terminated, or |alpha| > :data:`FALL_ANGLE` at some sample after the catch."""
@@ -457,6 +466,7 @@ def rollout(
     steps: int,
     record_rows: Sequence[int] = (),
     reset_options: Mapping[str, Any] | None = None,
+    settle_time: float | None = None,
 ) -> Rollout:
     """Run one episode in every sub-env of a native rip_gym vector env.
 
@@ -482,6 +492,9 @@ def rollout(
         Sub-envs whose traces (:data:`TRACE_NAMES`) are kept.
     reset_options : mapping, optional
         Passed to ``env.reset`` (e.g. ``{"state": [...]}``).
+    settle_time : float, optional
+        Also sum the ASE terms over the tracking samples at least this long after t0 [s]
+        (:meth:`Rollout.settled_ase`): the tracking without the catch transient.
     """
     n = int(env.num_envs)
     if len(seeds) != n:
@@ -502,6 +515,8 @@ def rollout(
     end_step = np.full(n, -1, dtype=np.int64)
     squared = np.zeros(n)
     samples = np.zeros(n, dtype=np.int64)
+    settled_squared = np.zeros(n)
+    settled = np.zeros(n, dtype=np.int64)
     max_alpha = np.zeros(n)
     max_theta = np.zeros(n)
     active = np.ones(n, dtype=bool)
@@ -521,6 +536,10 @@ def rollout(
             if new.any():
                 caught[new] = True
                 tracking_start[new] = info["tracking_start"][new]
+            if settle_time is not None:
+                late = tracking & (info["time"] - tracking_start >= settle_time - 1e-9)
+                settled_squared[late] += error[late, 0] ** 2 + error[late, 1] ** 2
+                settled[late] += 1
         if record.size:  # rows past their episode's end are blanked after the loop
             traces["time"][k] = info["time"][record]
             traces["theta"][k] = info["state"][record, 0]
@@ -568,6 +587,8 @@ def rollout(
         end_time=end_step * dt,
         squared_error_sum=squared,
         tracking_samples=samples,
+        settled_error_sum=settled_squared,
+        settled_samples=settled,
         max_tracking_alpha=max_alpha,
         max_abs_theta=max_theta,
         record_rows=record,

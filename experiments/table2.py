@@ -47,6 +47,8 @@ Metrics, per case over the seeds:
   ``--start-state`` on a plant that draws nothing per episode is one episode repeated),
   ``ase_per_seed`` one value per seed (None: never caught). A pendulum that falls after the catch
   is not taken out: its ASE includes the fall.
+* ``ase_settled``: the same mean ASE over the samples at least 5 s after the catch only (the
+  tracking without the catch transient; None where no episode has such samples).
 * ``distinct_episodes``: how many of the episodes differ, and ``varies``: what differs between
   them (start state, plant parameters, encoder noise, impulse times, design parameters).
 * ``falls``: episodes that were terminated (the arm left ``|theta| <= pi``, or the state became
@@ -57,8 +59,9 @@ Results in ``--out``, each written atomically (temporary file, then ``os.replace
 
 * ``table2.json``::
 
-    {"cases": {"1" | "2" | "3" | "4" | "4u" [| "2d" | "3d"]: {"name", "ase", "ase_ci95", "falls",
-                "episodes", "distinct_episodes", "varies", "catches", "ase_per_seed"}},
+    {"cases": {"1" | "2" | "3" | "4" | "4u" [| "2d" | "3d"]: {"name", "ase", "ase_ci95",
+                "ase_settled", "falls", "episodes", "distinct_episodes", "varies", "catches",
+                "ase_per_seed"}},
      "paper": {"1": 0.0817, "2": 0.0122, "3": 0.0061, "4": 0.0062},
      "gains": {"paper_model": {"K": [4], "L": [[2] x 4]},    # printed eq. (7), paper's poles
                "design": {"K": [4], "L": [[2] x 4], "tau"}},  # corrected model: what cases 2-3 use
@@ -143,6 +146,9 @@ CASE4_SEED_OFFSET = 10_000
 EID_COLUMN = 5
 """Column of d_f in the memory of ``EnergySwingUpPolicy(EIDLQRPolicy)``: [caught, x_hat (4), d_f,
 swing-up memory (3)]."""
+
+SETTLE_TIME = 5.0
+"""``ase_settled`` leaves out the first SETTLE_TIME seconds after the catch (its transient) [s]."""
 
 CASE4_TOLERANCE = 0.25
 """Relative difference of case 4 from case 3 beyond which the notes flag it."""
@@ -283,11 +289,13 @@ def case_summary(
     confidence interval. None (default) takes the episodes as distinct.
     """
     per_seed = [result.ase(row) for row in rows]
+    settled = [result.settled_ase(row) for row in rows]
     distinct = len(rows) if varies is None or varies else min(len(rows), 1)
     return {
         "name": name,
         "ase": mean_or_none(per_seed),
         "ase_ci95": ci95_halfwidth(per_seed) if distinct >= 2 else None,
+        "ase_settled": mean_or_none(settled),
         "falls": sum(result.fell(row) for row in rows),
         "episodes": len(rows),
         "distinct_episodes": distinct,
@@ -304,17 +312,18 @@ def _number(value: float | None) -> str:
 def markdown_table(cases: dict[str, dict[str, Any]]) -> str:
     """The markdown table of the cases (ours next to the paper's)."""
     lines = [
-        "| case | controller | ASE ours [rad²] | 95 % CI ± | n | falls / episodes | catches | "
-        "ASE paper [rad²] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| case | controller | ASE ours [rad²] | 95 % CI ± | n | ASE from t0 + 5 s [rad²] | "
+        "falls / episodes | catches | ASE paper [rad²] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for key, case in cases.items():
         ours = "n/a (never caught)" if case["ase"] is None else _number(case["ase"])
         interval = "n/a" if case["ase_ci95"] is None else f"{case['ase_ci95']:.2g}"
         distinct = case.get("distinct_episodes", case["episodes"])
         paper = _number(PAPER_ASE.get(key)) if key in PAPER_ASE else "—"
+        settled = _number(case.get("ase_settled"))
         lines.append(
-            f"| {key} | {case['name']} | {ours} | {interval} | {distinct} | "
+            f"| {key} | {case['name']} | {ours} | {interval} | {distinct} | {settled} | "
             f"{case['falls']} / {case['episodes']} | {case['catches']} / {case['episodes']} | "
             f"{paper} |"
         )
@@ -486,6 +495,7 @@ def run_job(job: Job) -> JobResult:
         job.steps,
         [block.start for block in rows.values()],
         options,
+        settle_time=SETTLE_TIME,
     )
     env.close()
     return JobResult(result, rows, notes)
@@ -585,7 +595,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     variation = sorted({", ".join(case["varies"]) or "nothing" for case in cases.values()})
     legend = (
         "\n\nASE: eq. (41), mean of e_θ² + α² over the tracking phase (t0 to the end or the "
-        "termination), averaged over the caught episodes. 95 % CI ±: the half-width of the "
+        "termination), averaged over the caught episodes; from t0 + 5 s: the same without the "
+        "first 5 s after the catch (the catch transient). 95 % CI ±: the half-width of the "
         "Student-t interval over the n distinct episodes (n/a when n < 2: episodes that differ "
         "in nothing are one episode). Between episodes varies: "
         + "; ".join(

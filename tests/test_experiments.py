@@ -169,6 +169,27 @@ def test_rollout_stops_each_sub_env_at_its_episode_end() -> None:
     assert result.steps < 3000  # stopped once every sub-env had ended
 
 
+def test_rollout_settled_ase_leaves_out_the_first_seconds_after_the_catch() -> None:
+    """settled_ase is the ASE of the tracking samples at least settle_time after t0, by hand from
+    the traces; without settle_time nothing is summed."""
+    from baselines import EIDLQRPolicy
+
+    env = table2.make_env(2, rip_gym.get_scenario("ideal"), steps=1500, after_catch=True)
+    policy = EIDLQRPolicy.from_env(env)
+    result = common.rollout(env, [common.Controller(policy, slice(0, 2))], [3, 4], 1500, [0, 1],
+                            settle_time=0.5)
+    plain = common.rollout(env, [common.Controller(policy, slice(0, 2))], [3, 4], 1500)
+    env.close()
+    for row in range(2):
+        trace = result.trace(row)
+        late = trace["time"] >= 0.5 - 1e-9  # RIPTrack tracks from t0 = 0
+        assert result.settled_samples[row] == late.sum() == 1001
+        assert result.settled_ase(row) == pytest.approx(
+            common.ase(trace["e_theta"][late], trace["alpha"][late]), rel=1e-12
+        )
+        assert plain.settled_ase(row) is None and plain.ase(row) == result.ase(row)
+
+
 def test_rollout_checks_its_arguments() -> None:
     env = table2.make_env(2, rip_gym.get_scenario("ideal"), steps=10)
     with pytest.raises(ValueError, match="seeds"):
@@ -236,7 +257,7 @@ def test_analyse_impulse_statuses() -> None:
 # --- end to end -------------------------------------------------------------------------------
 
 CASE_KEYS = {
-    "name", "ase", "ase_ci95", "falls", "episodes", "distinct_episodes", "varies", "catches",
+    "name", "ase", "ase_ci95", "ase_settled", "falls", "episodes", "distinct_episodes", "varies", "catches",
     "ase_per_seed",
 }
 
