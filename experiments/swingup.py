@@ -4,7 +4,7 @@ Usage::
 
     python -m experiments.swingup --episodes 100 --out DIR [--scenarios nominal uncertain noisy
         stress] [--duration 30] [--seed 0] [--catch eid_lqr] [--params PRESET_OR_JSON]
-        [--law NAME=VALUE ...] [--workers 2]
+        [--voltage-limit V] [--law NAME=VALUE ...] [--workers 2]
 
 Protocol: per scenario, ``--episodes`` episodes of ``rip_gym/RIPSwingUp-v1`` at 1 kHz, each
 ``--duration`` seconds from hanging; episode i is the env reset with seed ``--seed + i``, so the
@@ -104,6 +104,8 @@ class Args:
     """controller after the catch: pd, lqr or eid_lqr"""
     params: str = "default"
     """the env's nominal plant: a preset name (rip_gym.PRESET_NAMES) or a JSON parameter file"""
+    voltage_limit: float | None = None
+    """amplifier limit [V] instead of the plant's (10 V on every preset)"""
     law: list[str] = field(default_factory=list, metadata={"nargs": "*", "metavar": "NAME=VALUE"})
     """swing-up keyword arguments to override, e.g. energy_gain=50 adapt_margin=False"""
     workers: int = 2
@@ -129,6 +131,10 @@ class Args:
             resolve_params(self.params)
         except (ValueError, OSError) as error:
             raise ValueError(f"--params: {error}") from None
+        if self.voltage_limit is not None and not (
+            math.isfinite(self.voltage_limit) and self.voltage_limit > 0
+        ):
+            raise ValueError(f"--voltage-limit: expected a voltage > 0, got {self.voltage_limit}")
         law = parse_law(self.law)
         with gym.make(ENV_ID) as env:
             try:
@@ -174,6 +180,14 @@ class Job:
     catch: str
     params: str
     law: tuple[tuple[str, Any], ...]
+    voltage_limit: float | None = None
+
+    def plant(self) -> rip_gym.QubeServo2Params:
+        """The env's nominal parameters: ``params`` with ``voltage_limit`` if given."""
+        plant = resolve_params(self.params)
+        if self.voltage_limit is None:
+            return plant
+        return plant.replace(voltage_limit=self.voltage_limit)
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -183,7 +197,7 @@ def run_job(job: Job) -> dict[str, Any]:
         num_envs=len(job.seeds),
         vectorization_mode="vector_entry_point",
         scenario=job.scenario,
-        params=resolve_params(job.params),
+        params=job.plant(),
         max_episode_steps=job.steps,
     )
     try:
@@ -287,7 +301,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     steps = round(args.duration * 1000)
     law = parse_law(args.law)
     jobs = [
-        Job(name, seeds, steps, args.catch, args.params, tuple(sorted(law.items())))
+        Job(name, seeds, steps, args.catch, args.params, tuple(sorted(law.items())),
+            args.voltage_limit)
         for name in args.scenarios
     ]
     scenarios = dict(zip(args.scenarios, map_jobs(run_job, jobs, args.workers)))
@@ -296,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "config": {
             "env": ENV_ID,
             "params": args.params,
-            "plant": resolve_params(args.params).to_dict(),
+            "plant": jobs[0].plant().to_dict(),
             "catch": args.catch,
             "law": law,
             "seeds": [seeds[0], seeds[-1]],
@@ -310,7 +325,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     atomic_write_json(out / "swingup.json", results)
     table = markdown_table(scenarios)
     header = (
-        f"# Energy swing-up: catch and hold\n\nPlant `{args.params}`, catch controller "
+        f"# Energy swing-up: catch and hold\n\nPlant `{args.params}`"
+        + (f" at a {args.voltage_limit:g} V limit" if args.voltage_limit is not None else "")
+        + ", catch controller "
         f"`{args.catch}`, law overrides {law or 'none'}; {args.episodes} episodes per scenario "
         f"(seeds {seeds[0]}-{seeds[-1]}), {args.duration:g} s each, git `{results['git']}`. "
         "Episodes differ in the start state and in the scenario's per-episode draws. "

@@ -67,6 +67,13 @@ def test_requirements_by_hand() -> None:
     assert checks["max_abs_theta"] == {"target": f"<= {math.pi:g}", "value": 3.0, "met": True}
 
 
+def test_voltage_limit_replaces_the_plants() -> None:
+    job = swingup.Job("nominal", (0,), 10, "pd", "quanser", (), 3.0)
+    assert job.plant().voltage_limit == 3.0
+    assert job.plant().arm_damping == 0.0015
+    assert swingup.Job("nominal", (0,), 10, "pd", "default", ()).plant().voltage_limit == 10.0
+
+
 def test_parse_law() -> None:
     assert swingup.parse_law(["energy_gain=50", "adapt_margin=False", "energy_margin=0.1"]) == {
         "energy_gain": 50, "adapt_margin": False, "energy_margin": 0.1
@@ -83,7 +90,8 @@ def test_parse_law() -> None:
     "argv, message",
     [(["--episodes", "0"], "--episodes"), (["--scenarios", "wind"], "--scenarios"),
      (["--catch", "mpc"], "--catch"), (["--params", "no_such_preset"], "--params"),
-     (["--law", "energy_gain=-1"], "energy_gain"), (["--law", "spin=1"], "--law")],
+     (["--law", "energy_gain=-1"], "energy_gain"), (["--law", "spin=1"], "--law"),
+     (["--voltage-limit", "0"], "--voltage-limit")],
 )
 def test_bad_arguments_are_named(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
