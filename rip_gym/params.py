@@ -163,8 +163,9 @@ class QubeServo2Params:
     """Amplifier/motor dead-band [V]: |V| below it drives no current, above it the applied
     voltage is ``sign(V) (|V| - deadband)``. Source: SimuRLacra's identified voltage thresholds of
     the QUBE, 0 V [5]. The 0.65 V documented for the QUBE-Servo 3 [3] (preset ``rip_gym_v0``)
-    would contradict the hardware: the paper's case 2 loses its tracking beyond about 0.06 V
-    (``python -m experiments.margins``)."""
+    would contradict the hardware: the paper's case 2 keeps its ASE within 2x of the ideal
+    plant's only below about 0.056 V (``python -m experiments.margins``) and does not track at all
+    at 0.65 V (``python -m experiments.effects``)."""
 
     voltage_limit: float = 10.0
     """Amplifier voltage limit [V]; commands are clipped to +-voltage_limit. Source: Quanser
