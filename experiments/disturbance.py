@@ -425,11 +425,12 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                 }
             )
         controllers[key] = entry
+    variation = episode_variation(scenario, start_state is not None)
     results = {
         "controllers": controllers,
         "definitions": DEFINITIONS,
         "scenario": scenario.to_dict(),
-        "varies": episode_variation(scenario, start_state is not None),
+        "varies": variation,
         "seeds": list(seeds),
         "duration": float(args.duration),
         "git": git_revision(),
@@ -447,8 +448,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     atomic_save_figure(figure, out / f"disturbance_seed{seeds[0]}.png", dpi=110)
     print(summary_table(controllers))
-    varies = ", ".join(results["varies"]) or "nothing (the seeds repeat one episode)"
-    print(f"- {len(seeds)} episodes per controller (seeds {list(seeds)}); between them varies: {varies}.")
+    varies = ", ".join(variation) or "nothing (the seeds repeat one episode)"
+    print(
+        f"- {len(seeds)} episodes per controller (seeds {list(seeds)}); between them varies: "
+        f"{varies}."
+    )
     if start_state is not None:
         print(
             f"- Episodes started at --start-state {list(start_state)}, not hanging: not the paper's protocol."

@@ -240,14 +240,16 @@ def _cell(value: float | None, digits: int = 3) -> str:
 def markdown_table(scenarios: dict[str, dict[str, Any]]) -> str:
     """One row per scenario; a requirement that is not met is marked with ``(!)``."""
     lines = [
-        "| scenario | episodes | catch rate | catch time median [s] | 95th percentile [s] | "
-        "hold rate | arm-limit episodes | max abs theta [rad] |",
+        (
+            "| scenario | episodes | catch rate | catch time median [s] | 95th percentile [s] | "
+            "hold rate | arm-limit episodes | max abs theta [rad] |"
+        ),
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in scenarios.items():
         met = {key: check["met"] for key, check in row["requirements"].items()}
 
-        def mark(key: str, text: str) -> str:
+        def mark(key: str, text: str, met: dict[str, bool] = met) -> str:
             return text if met[key] else f"{text} (!)"
 
         lines.append(

@@ -312,8 +312,10 @@ def _number(value: float | None) -> str:
 def markdown_table(cases: dict[str, dict[str, Any]]) -> str:
     """The markdown table of the cases (ours next to the paper's)."""
     lines = [
-        "| case | controller | ASE ours [rad²] | 95 % CI ± | n | ASE from t0 + 5 s [rad²] | "
-        "falls / episodes | catches | ASE paper [rad²] |",
+        (
+            "| case | controller | ASE ours [rad²] | 95 % CI ± | n | ASE from t0 + 5 s [rad²] | "
+            "falls / episodes | catches | ASE paper [rad²] |"
+        ),
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for key, case in cases.items():

@@ -45,7 +45,7 @@ __all__ = [
     "state_derivative",
 ]
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 TRACK_ID = "rip_gym/RIPTrack-v1"
 SWING_UP_ID = "rip_gym/RIPSwingUp-v1"

@@ -496,7 +496,7 @@ def rigid_body_linearization(
     """
     if not isinstance(include_damping, (bool, np.bool_)):
         raise ValueError(f"include_damping: expected True or False, got {include_damping!r}")
-    kept = dict(arm_damping=0.0, pendulum_damping=0.0) if not include_damping else {}
+    kept = {"arm_damping": 0.0, "pendulum_damping": 0.0} if not include_damping else {}
     return plant_jacobian(
         params.replace(arm_coulomb_friction=0.0, cable_stiffness=0.0, **kept)
     )
