@@ -368,11 +368,12 @@ class EnergySwingUpPolicy(_Policy):
     Performance: ``python -m experiments.swingup --episodes 100`` measures the catch rate, catch
     times and hold rate of the defaults (EID-LQR catch) on the ``nominal``, ``uncertain``,
     ``noisy`` and ``stress`` scenarios of the default plant; the README quotes them. The defaults
-    were chosen with it (100 and 300 episodes per scenario, seeds 0-99 and 1000-1299): a larger
-    ``a_max`` catches sooner but faster, and the arm then runs past pi after some catches on
-    ``uncertain``; a fixed margin or ``k_a = 0`` leaves plants that never reach the catch. The
-    previous law (``energy_gain=50 max_acceleration=6 adapt_margin=False
-    margin_acceleration_gain=0``) stalls short of the catch on the default plant.
+    were chosen with it (100 and 300 episodes per scenario, seeds 0-99 and 1000-1299). With
+    ``--law max_acceleration=3`` the catches come sooner but faster, and on ``uncertain`` the arm
+    runs past pi after one of 100; with ``--law margin_acceleration_gain=0`` 3 of 100 ``uncertain``
+    episodes never reach the catch, with ``--law adapt_margin=False`` none of ``nominal``'s does.
+    The previous law (``--law energy_gain=50 max_acceleration=6 adapt_margin=False
+    margin_acceleration_gain=0``) catches none of 100 on ``nominal`` and 5 on ``uncertain``.
 
     The switch to ``catch_policy`` happens once per episode (it latches), when the encoder angle
     first satisfies ``|alpha| <= catch_angle``; the catch policy's memory is started from the

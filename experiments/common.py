@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-import contextlib
 import dataclasses
 import inspect
 import itertools
@@ -25,7 +24,6 @@ import math
 import os
 import subprocess
 import sys
-import tempfile
 import textwrap
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -34,6 +32,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+from rip_gym._atomic import atomic_write
 
 __all__ = [
     "FALL_ANGLE",
@@ -49,6 +49,7 @@ __all__ = [
     "ci95_halfwidth",
     "command_line",
     "field_docs",
+    "format_number",
     "git_revision",
     "jsonable",
     "map_jobs",
@@ -98,6 +99,11 @@ def ase(e_theta: Any, alpha: Any) -> float:
     return float(np.mean(e**2 + a**2))
 
 
+def format_number(value: float | None, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant digits for a table, ``"n/a"`` for None."""
+    return "n/a" if value is None else f"{value:.{digits}g}"
+
+
 def mean_or_none(values: Sequence[float | None]) -> float | None:
     """Mean of the values that are not None; None if there are none."""
     present = [float(v) for v in values if v is not None]
@@ -125,45 +131,6 @@ def ci95_halfwidth(values: Sequence[float | None]) -> float | None:
 
 
 # --- results ----------------------------------------------------------------------------------
-
-
-def atomic_write(
-    path: str | os.PathLike[str], write: Callable[[IO[Any]], None], *, binary: bool = False
-) -> Path:
-    """Write a file so that ``path`` is either its old content or the complete new one.
-
-    ``write(stream)`` writes into a temporary file in the same directory, which is flushed,
-    fsynced and renamed over ``path`` (``os.replace``, atomic on POSIX and Windows). If ``write``
-    raises, the temporary file is removed and ``path`` is left untouched. Missing parent
-    directories are created.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, temp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        os.chmod(temp_name, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        stream: IO[Any]
-        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temp_name, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp_name)
-        raise
-    return target
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> list[Any]:

@@ -81,6 +81,7 @@ from experiments.common import (
     atomic_write_json,
     break_wraps,
     command_line,
+    format_number,
     git_revision,
     jsonable,
     map_jobs,
@@ -293,9 +294,6 @@ def summarize(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _number(value: float | None, digits: int = 3) -> str:
-    return "n/a" if value is None else f"{value:.{digits}g}"
-
 
 def summary_table(controllers: dict[str, dict[str, Any]]) -> str:
     """A markdown table of the summaries."""
@@ -314,9 +312,10 @@ def summary_table(controllers: dict[str, dict[str, Any]]) -> str:
             )
             lines.append(
                 f"| {entry['name']} | {impulse['time']:g} | {s['analysed']} / {s['episodes']} | "
-                f"{s['falls']} | {s['recovered']} | {_number(s['peak_alpha_mean'])} / "
-                f"{_number(s['peak_alpha_max'])} | {_number(s['recovery_time_mean'])} / "
-                f"{_number(s['recovery_time_max'])} | {others or '—'} |"
+                f"{s['falls']} | {s['recovered']} | {format_number(s['peak_alpha_mean'])} / "
+                f"{format_number(s['peak_alpha_max'])} | "
+                f"{format_number(s['recovery_time_mean'])} / "
+                f"{format_number(s['recovery_time_max'])} | {others or '—'} |"
             )
     return "\n".join(lines)
 

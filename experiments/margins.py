@@ -123,7 +123,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import gymnasium as gym
 import numpy as np
 
 import rip_gym
@@ -141,7 +140,7 @@ from experiments.common import (
     parse_args,
     rollout,
 )
-from experiments.table2 import CONTROL_PERIOD, validate_duration, validate_seeds
+from experiments.table2 import CONTROL_PERIOD, make_env, validate_duration, validate_seeds
 from rip_gym.params import QubeServo2Params
 
 __all__ = [
@@ -158,8 +157,6 @@ __all__ = [
     "ideal_baseline",
     "main",
 ]
-
-ENV_ID = "rip_gym/RIPTrack-v1"
 
 CONTROLLERS = {"pd": "PD (case 1)", "lqr": "LQR, no EID (case 2)", "eid_lqr": "EID-LQR (case 3)"}
 """Controller keys and names; every one is designed on ``QubeServo2Params.ideal()``."""
@@ -396,25 +393,6 @@ class Verdict(NamedTuple):
     """Episodes that fell (model_error: over both directions)."""
 
 
-def _make_env(
-    num_envs: int, scenario: rip_gym.Scenario, params: QubeServo2Params, steps: int
-) -> Any:
-    env: Any = gym.make_vec(
-        ENV_ID,
-        num_envs=num_envs,
-        vectorization_mode="vector_entry_point",
-        scenario=scenario,
-        params=params,
-        max_episode_steps=steps,
-        fall_angle=FALL_ANGLE,
-    )
-    if not math.isclose(env.dt, CONTROL_PERIOD):
-        raise RuntimeError(
-            f"{ENV_ID}: expected a control period of {CONTROL_PERIOD} s, got {env.dt}"
-        )
-    return env
-
-
 def _policy(controller: str, env: Any, design: QubeServo2Params, notes: list[str]) -> Any:
     """The controller designed on ``design``; without the theorem checks if the model fails them."""
     cls = _POLICIES[controller]
@@ -480,7 +458,9 @@ def _run(
     ``(mean ASE, falls)`` per block."""
     n = len(seeds)
     steps = _steps(duration)
-    env = _make_env(n * len(blocks), scenario, params, steps)
+    env = make_env(
+        n * len(blocks), scenario, steps, params, after_catch=True, fall_angle=FALL_ANGLE
+    )
     notes = [] if notes is None else notes
     policies = [
         _Guarded(_policy(controller, env, design, notes), n) for controller, design in blocks
@@ -620,18 +600,12 @@ def bisect_geometric(
     bounded = _endpoints(predicate, low, high, evaluations)
     if bounded is not None:
         return bounded
-    lo, hi = float(low), float(high)
-    for _ in range(steps):
+
+    def geometric_mean(lo: float, hi: float) -> float | None:
         mid = math.sqrt(lo * hi)
-        if not lo < mid < hi:  # floating-point resolution reached
-            break
-        verdict = bool(predicate(mid))
-        evaluations.append((mid, verdict))
-        if verdict:
-            lo = mid
-        else:
-            hi = mid
-    return Search(lo, (lo, hi), None, evaluations)
+        return mid if lo < mid < hi else None  # None: floating-point resolution reached
+
+    return _bisect(predicate, float(low), float(high), steps, geometric_mean, evaluations)
 
 
 def bisect_integer(
@@ -652,11 +626,27 @@ def bisect_integer(
     bounded = _endpoints(predicate, int(low), int(high), evaluations)
     if bounded is not None:
         return bounded
-    lo, hi = int(low), int(high)
+
+    def integer_middle(lo: int, hi: int) -> int | None:
+        return (lo + hi) // 2 if hi - lo > 1 else None  # None: adjacent integers
+
+    return _bisect(predicate, int(low), int(high), steps, integer_middle, evaluations)
+
+
+def _bisect(
+    predicate: Callable[[Any], bool],
+    lo: Any,
+    hi: Any,
+    steps: int,
+    midpoint: Callable[[Any, Any], Any],
+    evaluations: list[tuple[float, bool]],
+) -> Search:
+    """Up to ``steps`` bisections of the bracket [lo (holds), hi (fails)] at ``midpoint(lo, hi)``,
+    which is None once the bracket cannot be split."""
     for _ in range(steps):
-        if hi - lo <= 1:
+        mid = midpoint(lo, hi)
+        if mid is None:
             break
-        mid = (lo + hi) // 2
         verdict = bool(predicate(mid))
         evaluations.append((mid, verdict))
         if verdict:

@@ -57,13 +57,14 @@ from experiments.common import (
     atomic_write_json,
     atomic_write_text,
     command_line,
+    format_number,
     git_revision,
     jsonable,
     map_jobs,
     parse_args,
     rollout,
 )
-from rip_gym.env import resolve_params
+from rip_gym.params import resolve_params
 
 ENV_ID = "rip_gym/RIPSwingUp-v1"
 SCENARIO_NAMES = ("nominal", "uncertain", "noisy", "stress")
@@ -233,9 +234,6 @@ def requirements(summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return checks
 
 
-def _cell(value: float | None, digits: int = 3) -> str:
-    return "n/a" if value is None else f"{value:.{digits}g}"
-
 
 def markdown_table(scenarios: dict[str, dict[str, Any]]) -> str:
     """One row per scenario; a requirement that is not met is marked with ``(!)``."""
@@ -247,17 +245,14 @@ def markdown_table(scenarios: dict[str, dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in scenarios.items():
-        met = {key: check["met"] for key, check in row["requirements"].items()}
-
-        def mark(key: str, text: str, met: dict[str, bool] = met) -> str:
-            return text if met[key] else f"{text} (!)"
-
+        cells = {
+            key: format_number(row[key]) + ("" if check["met"] else " (!)")
+            for key, check in row["requirements"].items()
+        }
         lines.append(
-            f"| `{name}` | {row['episodes']} | {mark('catch_rate', _cell(row['catch_rate']))} | "
-            f"{mark('catch_time_median', _cell(row['catch_time_median']))} | "
-            f"{mark('catch_time_p95', _cell(row['catch_time_p95']))} | "
-            f"{mark('hold_rate', _cell(row['hold_rate']))} | {row['arm_limit_episodes']} | "
-            f"{mark('max_abs_theta', _cell(row['max_abs_theta']))} |"
+            f"| `{name}` | {row['episodes']} | {cells['catch_rate']} | "
+            f"{cells['catch_time_median']} | {cells['catch_time_p95']} | {cells['hold_rate']} | "
+            f"{row['arm_limit_episodes']} | {cells['max_abs_theta']} |"
         )
     return "\n".join(lines)
 
@@ -282,7 +277,8 @@ def catch_time_figure(scenarios: dict[str, dict[str, Any]], duration: float) -> 
     axis.axhline(5.0, color="tab:orange", ls="--", lw=1, label="median target 5 s")
     axis.axhline(10.0, color="tab:red", ls=":", lw=1, label="95th percentile target 10 s")
     labels = [
-        f"{name}\ncaught {scenarios[name]['catch_rate']:.0%}, held {_cell(scenarios[name]['hold_rate'])}"
+        f"{name}\ncaught {scenarios[name]['catch_rate']:.0%}, "
+        f"held {format_number(scenarios[name]['hold_rate'])}"
         for name in names
     ]
     axis.set_xticks(positions, labels)

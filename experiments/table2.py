@@ -109,6 +109,7 @@ from experiments.common import (
     break_wraps,
     ci95_halfwidth,
     command_line,
+    format_number,
     git_revision,
     jsonable,
     map_jobs,
@@ -240,13 +241,14 @@ def make_env(
     steps: int,
     params: rip_gym.QubeServo2Params | None = None,
     after_catch: bool = False,
+    fall_angle: float | None = None,
 ) -> Any:
     """The native vector env with episodes of ``steps`` control periods, on ``params`` (default:
     the nominal QUBE-Servo 2) under ``scenario``: RIPSwingUp from hanging, or with
-    ``after_catch`` RIPTrack (start drawn just inside the catch angle; the env's own fall
-    termination off, so that the protocol's fall rule applies)."""
+    ``after_catch`` RIPTrack (start drawn just inside the catch angle) whose episodes end at
+    ``|alpha| > fall_angle`` (None, default: never, so that the protocol's fall rule applies)."""
     env_id = AFTER_CATCH_ENV_ID if after_catch else ENV_ID
-    options: dict[str, Any] = {"fall_angle": None} if after_catch else {}
+    options: dict[str, Any] = {"fall_angle": fall_angle} if after_catch else {}
     env: Any = gym.make_vec(
         env_id,
         num_envs=num_envs,
@@ -305,9 +307,6 @@ def case_summary(
     }
 
 
-def _number(value: float | None) -> str:
-    return "n/a" if value is None else f"{value:.4g}"
-
 
 def markdown_table(cases: dict[str, dict[str, Any]]) -> str:
     """The markdown table of the cases (ours next to the paper's)."""
@@ -319,11 +318,11 @@ def markdown_table(cases: dict[str, dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for key, case in cases.items():
-        ours = "n/a (never caught)" if case["ase"] is None else _number(case["ase"])
+        ours = "n/a (never caught)" if case["ase"] is None else format_number(case["ase"], 4)
         interval = "n/a" if case["ase_ci95"] is None else f"{case['ase_ci95']:.2g}"
         distinct = case.get("distinct_episodes", case["episodes"])
-        paper = _number(PAPER_ASE.get(key)) if key in PAPER_ASE else "—"
-        settled = _number(case.get("ase_settled"))
+        paper = format_number(PAPER_ASE.get(key), 4) if key in PAPER_ASE else "—"
+        settled = format_number(case.get("ase_settled"), 4)
         lines.append(
             f"| {key} | {case['name']} | {ours} | {interval} | {distinct} | {settled} | "
             f"{case['falls']} / {case['episodes']} | {case['catches']} / {case['episodes']} | "

@@ -16,7 +16,6 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
@@ -24,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rip_gym import _transition as tr
-from rip_gym.params import PRESET_NAMES, QubeServo2Params, params_to_array
+from rip_gym.params import QubeServo2Params, params_to_array, resolve_params
 from rip_gym.scenarios import Scenario, get_scenario
 
 __all__ = ["EnvConfig", "RIPTrackEnv", "RIPSwingUpEnv", "RotaryPendulumEnv", "CATCH_ANGLE"]
@@ -251,34 +250,6 @@ class EnvConfig:
             # low + (high - low) U[0, 1): what rng.uniform computes, without its per-call checks
             state = self._start_low + self._start_span * rng.random(4)
         return Episode(params=params, disturbances=disturbances, state=state)
-
-
-def resolve_params(params: Any) -> QubeServo2Params:
-    """The env's ``params`` argument as :class:`QubeServo2Params`.
-
-    None gives the default; a mapping is a set of fields (:meth:`QubeServo2Params.from_dict`); a
-    string naming a preset gives that preset; any other string or path is a JSON file
-    (:meth:`QubeServo2Params.from_json`).
-    """
-    if params is None:
-        return QubeServo2Params()
-    if isinstance(params, QubeServo2Params):
-        return params
-    if isinstance(params, Mapping):
-        return QubeServo2Params.from_dict(params)
-    if isinstance(params, str) and params in PRESET_NAMES:
-        return QubeServo2Params.preset(params)
-    if isinstance(params, (str, os.PathLike)):
-        if not Path(params).is_file():
-            raise ValueError(
-                f"params: expected a preset name from {list(PRESET_NAMES)} or the path of a JSON "
-                f"file, got {str(params)!r} (no such file)"
-            )
-        return QubeServo2Params.from_json(params)
-    raise ValueError(
-        "params: expected QubeServo2Params, a mapping, a preset name, a JSON path or None, got "
-        f"{params!r}"
-    )
 
 
 def _start_state(value: Any) -> np.ndarray:

@@ -91,14 +91,12 @@ Excitation
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import functools
 import json
 import math
 import os
 import sys
-import tempfile
 import time as _time
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -111,8 +109,15 @@ import scipy.optimize
 import scipy.signal
 import scipy.sparse
 
+from rip_gym._atomic import atomic_write
 from rip_gym.dynamics import simulate_commands
-from rip_gym.params import PARAM_NAMES, PRESET_NAMES, QubeServo2Params, params_to_array
+from rip_gym.params import (
+    PARAM_NAMES,
+    PRESET_NAMES,
+    QubeServo2Params,
+    params_to_array,
+    resolve_params,
+)
 
 __all__ = [
     "AMPLIFIER_MAX_VOLTAGE",
@@ -574,21 +579,9 @@ def _write_table(
 
 
 def _atomic_write(path: str | os.PathLike[str], write: Callable[[Any], None]) -> Path:
-    """Write a text file via a temporary file in the same directory and ``os.replace``."""
-    target = Path(path)
-    fd, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        raise
-    return target
+    """Write a text file atomically (:func:`rip_gym._atomic.atomic_write`), as written, into an
+    existing directory."""
+    return atomic_write(path, write, newline="", create_parents=False)
 
 
 # --- fitting ----------------------------------------------------------------------------------
@@ -1012,24 +1005,13 @@ def _resolve_names(names: Sequence[str] | str) -> tuple[str, ...]:
 
 
 def _resolve_start(start: Any, argument: str) -> QubeServo2Params:
-    """``start`` as parameters: QubeServo2Params, mapping, preset name or JSON path."""
-    if isinstance(start, QubeServo2Params):
-        return start
-    if isinstance(start, Mapping):
-        return QubeServo2Params.from_dict(start)
-    if isinstance(start, str) and start in PRESET_NAMES:
-        return QubeServo2Params.preset(start)
-    if isinstance(start, (str, os.PathLike)):
-        if not Path(start).is_file():
-            raise ValueError(
-                f"{argument}: expected a preset name from {list(PRESET_NAMES)} or the path of a "
-                f"JSON file, got {os.fspath(start)!r} (no such file)"
-            )
-        return QubeServo2Params.from_json(start)
-    raise ValueError(
-        f"{argument}: expected QubeServo2Params, a mapping, a preset name or a JSON path, got "
-        f"{start!r}"
-    )
+    """``start`` as parameters: QubeServo2Params, mapping, preset name or JSON path (not None)."""
+    if start is None:
+        raise ValueError(
+            f"{argument}: expected QubeServo2Params, a mapping, a preset name or a JSON path, got "
+            "None"
+        )
+    return resolve_params(start, argument)
 
 
 def _make_groups(logs: list[Log], window: float) -> list[_Group]:

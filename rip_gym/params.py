@@ -68,6 +68,8 @@ from typing import Any
 
 import numpy as np
 
+from rip_gym._atomic import atomic_write
+
 __all__ = [
     "QubeServo2Params",
     "PRESETS",
@@ -76,6 +78,7 @@ __all__ = [
     "UNCERTAIN_PARAM_NAMES",
     "randomize_params",
     "params_to_array",
+    "resolve_params",
 ]
 
 
@@ -254,18 +257,16 @@ class QubeServo2Params:
             raise ValueError(f"{path}: {error}") from None
 
     def to_json(self, path: str | os.PathLike[str]) -> Path:
-        """Write every field as a JSON object to ``path`` atomically (temporary file, then rename).
+        """Write every field as a JSON object to ``path`` atomically (temporary file, then rename;
+        :func:`rip_gym._atomic.atomic_write`).
 
         Returns
         -------
         pathlib.Path
             ``path``.
         """
-        target = Path(path)
-        temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-        temporary.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
-        os.replace(temporary, target)
-        return target
+        text = json.dumps(self.to_dict(), indent=2) + "\n"
+        return atomic_write(path, lambda stream: stream.write(text), create_parents=False)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> QubeServo2Params:
@@ -415,6 +416,39 @@ UNCERTAIN_PARAM_NAMES: tuple[str, ...] = (
 """The physical plant parameters randomized by the ``"uncertain"`` scenario. Gravity, the
 amplifier limit, the encoder resolution and the numerical Coulomb velocity scale are not
 uncertain on the rig and are left out."""
+
+
+def resolve_params(value: Any, argument: str = "params") -> QubeServo2Params:
+    """A parameter argument as :class:`QubeServo2Params` (the env's ``params``, identify's start).
+
+    None gives the default; a mapping is a set of fields (:meth:`QubeServo2Params.from_dict`); a
+    string naming a preset gives that preset; any other string or path is a JSON file
+    (:meth:`QubeServo2Params.from_json`).
+
+    Raises
+    ------
+    ValueError
+        Naming ``argument``, for a path that is no file or a value of another type.
+    """
+    if value is None:
+        return QubeServo2Params()
+    if isinstance(value, QubeServo2Params):
+        return value
+    if isinstance(value, Mapping):
+        return QubeServo2Params.from_dict(value)
+    if isinstance(value, str) and value in PRESET_NAMES:
+        return QubeServo2Params.preset(value)
+    if isinstance(value, (str, os.PathLike)):
+        if not Path(value).is_file():
+            raise ValueError(
+                f"{argument}: expected a preset name from {list(PRESET_NAMES)} or the path of a "
+                f"JSON file, got {os.fspath(value)!r} (no such file)"
+            )
+        return QubeServo2Params.from_json(value)
+    raise ValueError(
+        f"{argument}: expected QubeServo2Params, a mapping, a preset name, a JSON path or None, "
+        f"got {value!r}"
+    )
 
 
 def _validate_field(name: str, value: Any) -> None:

@@ -21,7 +21,6 @@ import math
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -33,7 +32,7 @@ except ImportError:  # not installed (editable installs made before experiments/
 import rip_gym
 from baselines import LQRPolicy
 from experiments.common import Controller, rollout
-from experiments.table2 import Job, case_summary, run_job
+from experiments.table2 import Job, case_summary, make_env, run_job
 
 SEEDS = (0, 1, 2, 3, 4)
 AT_REST_ASE = 0.5 * 0.3**2
@@ -82,10 +81,7 @@ def test_lqr_without_eid_holds_and_tracks_and_eid_is_better(protocol_run: tuple[
 
 def _lqr_after_catch(params: rip_gym.QubeServo2Params, scenario: rip_gym.Scenario) -> tuple[bool, float]:
     """Case 2 (designed on the paper's model) from RIPTrack's per-seed starts, 20 s: (fell, ASE)."""
-    env = gym.make_vec(
-        "rip_gym/RIPTrack-v1", num_envs=len(SEEDS), vectorization_mode="vector_entry_point",
-        scenario=scenario, params=params, max_episode_steps=20_000, fall_angle=None,
-    )
+    env = make_env(len(SEEDS), scenario, 20_000, params, after_catch=True)
     try:
         policy = LQRPolicy.from_env(env, params=rip_gym.QubeServo2Params.ideal())
         result = rollout(env, [Controller(policy, slice(0, len(SEEDS)))], SEEDS, 20_000)
