@@ -15,7 +15,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[render,plot]"
+	$(BIN)/python -m pip install --quiet -e ".[render,plot,agents]"
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python

@@ -536,7 +536,7 @@ _ENV_DOC_COMMON = """
     ```
 
     * ``scenario``: a name from :data:`rip_gym.SCENARIOS` (``"ideal"``, ``"nominal"``,
-      ``"uncertain"``, ``"impulse"``, ``"noisy"``, ``"stress"``), a :class:`rip_gym.Scenario` or a
+      ``"uncertain"``, ``"impulse"``, ``"noisy"``, ``"stress"``, ``"ood"``), a :class:`rip_gym.Scenario` or a
       mapping (``{{"base": "nominal", "actuation_delay": 2}}``).
     * ``params``: nominal :class:`rip_gym.QubeServo2Params`, a mapping of fields, a preset name
       (``"gym_brt"``, ``"quanser"``, ...; :data:`rip_gym.PRESET_NAMES`) or the path of a JSON file

@@ -16,6 +16,8 @@ Named scenarios (:data:`SCENARIOS`):
 ``impulse``    nominal plus torque impulses on the pendulum at 9 s and 15 s (the paper's Fig. 7)
 ``noisy``      nominal plus encoder noise and one control period of actuation delay
 ``stress``     all of the above at once, with the impulse times jittered by +-0.5 s
+``ood``        held out for evaluation (no agent trains on it): every physical parameter within
+               +-30 % per episode, plus one control period of actuation delay
 =============  ====================================================================================
 """
 
@@ -316,6 +318,13 @@ SCENARIOS: dict[str, Scenario] = {
         measurement_noise=_NOISE,
         actuation_delay=1,
         description="uncertain + impulse (times +-0.5 s) + noisy, all at once",
+    ),
+    "ood": Scenario(
+        name="ood",
+        randomize={name: 0.3 for name in UNCERTAIN_PARAM_NAMES},
+        actuation_delay=1,
+        description="held-out plants: every physical parameter uniform within +-30 % per episode, "
+        "plus one control period of actuation delay",
     ),
 }
 """The named scenarios."""

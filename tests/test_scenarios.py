@@ -72,8 +72,8 @@ def first_divergence(a: list[tuple], b: list[tuple]) -> float | None:
 
 
 def test_named_scenarios() -> None:
-    """The six documented scenarios exist under their names."""
-    assert set(SCENARIOS) == {"ideal", "nominal", "uncertain", "impulse", "noisy", "stress"}
+    """The seven documented scenarios exist under their names."""
+    assert set(SCENARIOS) == {"ideal", "nominal", "uncertain", "impulse", "noisy", "stress", "ood"}
     for name, scenario in SCENARIOS.items():
         assert isinstance(scenario, Scenario) and scenario.name == name
         assert get_scenario(name) is scenario

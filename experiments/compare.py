@@ -1,0 +1,436 @@
+"""Learned agents against the paper's controllers, on the paper's metric, across scenarios.
+
+``python -m experiments.compare --policies pd,lqr,eid_lqr,eid_lqr_tuned,ppo,sac,td3,residual_sac,
+residual_td3 --scenarios ideal,nominal,uncertain,impulse,noisy,stress,ood --episodes N --seed S
+--out DIR``
+
+Every policy drives ``rip_gym/RIPTrack-v1`` at the physics rate (1 kHz; the learned agents decide
+at 100 Hz and hold, :class:`agents.control.AgentPolicy`), all ``N`` episodes of a (policy,
+scenario) cell at once on the native vector env, 20 s each, from the env's start distribution
+(pendulum within the catch angle, a start state drawn per seed). The ASE (eq. 41) of an episode
+is taken over its tracking phase (the whole episode on ``RIPTrack``); an episode that falls
+(``|alpha| > pi/3`` ends it) counts in ``fall_rate`` and its ASE is left out of ``ase_mean``
+(over the episodes that held, with a Student-t 95 % CI over them: they differ in start state and,
+by scenario, in plant parameters, noise and impulse times).
+
+Evaluation seeds: episode i of ``--seed S`` is reset with seed ``1_000_000 + 10_000 S + i``;
+training seeds are below 1,000,000 (``agents.train`` refuses others), so no evaluation episode
+starts where a training run's first episode did, and the held-out ``ood`` plants (every parameter
+within +-30 %, one control period of delay) are in no agent's training distribution.
+
+The learned agents are read from ``--models`` (default ``models/``, the shipped ones; see their
+``manifest.json``), ``eid_lqr_tuned`` from ``models/eid_lqr_tuned/controller.json``
+(``python -m experiments.tune_eid_lqr``). Writes ``DIR/compare.json`` (rows, config, git),
+``DIR/compare.md``, ``DIR/compare_bars.png`` and ``DIR/compare_trajectories.png`` (the best learned
+and the best model-based policy on the first evaluation episode of ``--trace-scenario``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import rip_gym
+from experiments.common import (
+    Controller,
+    atomic_save_figure,
+    atomic_write_json,
+    atomic_write_text,
+    break_wraps,
+    ci95_halfwidth,
+    command_line,
+    format_number,
+    git_revision,
+    map_jobs,
+    mean_or_none,
+    parse_args,
+    rollout,
+)
+
+__all__ = [
+    "DEFAULT_SCENARIOS",
+    "EVALUATION_SEED_START",
+    "LEARNED",
+    "MODEL_BASED",
+    "POLICIES",
+    "evaluate",
+    "evaluation_seeds",
+    "main",
+    "make_policy",
+    "parse_scenarios",
+]
+
+ENV_ID = "rip_gym/RIPTrack-v1"
+EPISODE_STEPS = 20_000
+"""20 s at 1 kHz."""
+
+EVALUATION_SEED_START = 1_000_000
+"""Evaluation seeds start here; training seeds (agents.train) are below."""
+
+MAX_EPISODES = 10_000
+
+MODEL_BASED = {
+    "pd": "PD (case 1)",
+    "lqr": "LQR, no EID (case 2)",
+    "eid_lqr": "EID-LQR (case 3)",
+    "eid_lqr_tuned": "EID-LQR, tuned Q, R, poles",
+}
+LEARNED = {
+    "ppo": "PPO",
+    "sac": "SAC",
+    "td3": "TD3",
+    "residual_sac": "SAC residual on EID-LQR",
+    "residual_td3": "TD3 residual on EID-LQR",
+    "residual_ppo": "PPO residual on EID-LQR",
+}
+POLICIES = {**MODEL_BASED, **LEARNED}
+"""Policy names and labels."""
+
+DEFAULT_POLICIES = ("pd", "lqr", "eid_lqr", "eid_lqr_tuned", "ppo", "sac", "td3", "residual_sac", "residual_td3")
+DEFAULT_SCENARIOS = ("ideal", "nominal", "uncertain", "impulse", "noisy", "stress", "ood")
+TUNED_CONTROLLER_FILE = "controller.json"
+TUNED_FORMAT = "rip-gym-controller/1"
+
+
+def evaluation_seeds(seed: int, episodes: int) -> list[int]:
+    """Reset seeds of the ``episodes`` evaluation episodes of ``seed`` (module docstring)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"--seed: expected an integer >= 0, got {seed!r}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or not 1 <= episodes <= MAX_EPISODES:
+        raise ValueError(f"--episodes: expected an integer in [1, {MAX_EPISODES}], got {episodes!r}")
+    return [EVALUATION_SEED_START + MAX_EPISODES * seed + i for i in range(episodes)]
+
+
+def parse_policies(text: str) -> list[str]:
+    """Comma-separated policy names; an unknown one is an error listing the known names."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in POLICIES]
+    if unknown or not names or len(set(names)) != len(names):
+        raise ValueError(
+            f"--policies: expected distinct names from {list(POLICIES)}, got {text!r}"
+            + (f" (unknown: {unknown})" if unknown else "")
+        )
+    return names
+
+
+def parse_scenarios(text: str) -> list[rip_gym.Scenario]:
+    """Scenarios from ``--scenarios``: comma-separated names of :data:`rip_gym.SCENARIOS`, paths
+    of JSON files, or JSON (one ``Scenario.to_json`` object, or a list of them)."""
+    stripped = text.strip()
+    if stripped.startswith(("{", "[")):
+        try:
+            data = json.loads(stripped)
+        except ValueError as error:
+            raise ValueError(f"--scenarios: not valid JSON: {error}") from None
+        items = data if isinstance(data, list) else [data]
+        return [_scenario(item) for item in items]
+    result = []
+    for item in (part.strip() for part in stripped.split(",")):
+        if not item:
+            continue
+        if item.endswith(".json"):
+            try:
+                result.append(_scenario(json.loads(Path(item).read_text(encoding="utf-8"))))
+            except OSError as error:
+                raise ValueError(f"--scenarios: cannot read {item!r}: {error.strerror or error}") from None
+            except ValueError as error:
+                raise ValueError(f"--scenarios: {item!r}: {error}") from None
+        elif item in rip_gym.SCENARIOS:
+            result.append(rip_gym.SCENARIOS[item])
+        else:
+            raise ValueError(
+                f"--scenarios: unknown scenario {item!r}; expected names from {list(rip_gym.SCENARIOS)}, "
+                "a .json file or a JSON object"
+            )
+    names = [s.name for s in result]
+    if not result or len(set(names)) != len(names):
+        raise ValueError(f"--scenarios: expected distinct scenarios, got {names}")
+    return result
+
+
+def _scenario(value: Any) -> rip_gym.Scenario:
+    if not isinstance(value, dict):
+        raise ValueError(f"--scenarios: expected a JSON object of Scenario fields, got {value!r}")
+    try:
+        return rip_gym.Scenario.from_dict(value)
+    except ValueError as error:
+        raise ValueError(f"--scenarios: {error}") from None
+
+
+def load_tuned(models: Path) -> dict[str, Any]:
+    """The tuned EID-LQR design of ``models/eid_lqr_tuned/controller.json``."""
+    path = models / "eid_lqr_tuned" / TUNED_CONTROLLER_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError:
+        raise ValueError(
+            f"--policies: eid_lqr_tuned needs {str(path)!r}; make it with python -m experiments.tune_eid_lqr "
+            f"--out {path.parent}"
+        ) from None
+    except ValueError as error:
+        raise ValueError(f"{path}: not valid JSON: {error}") from None
+    if not isinstance(data, dict) or data.get("format") != TUNED_FORMAT:
+        raise ValueError(f"{path}: expected a {TUNED_FORMAT!r} file")
+    return data
+
+
+def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any, int | None]:
+    """The policy ``name`` for the vector env ``env`` and the memory column of its d_f."""
+    from baselines import EIDLQRPolicy, LQRPolicy, PDPolicy
+
+    if name == "pd":
+        return PDPolicy.from_env(env), None
+    if name == "lqr":
+        return LQRPolicy.from_env(env), None
+    if name == "eid_lqr":
+        return EIDLQRPolicy.from_env(env), 4
+    models = Path(models)
+    if name == "eid_lqr_tuned":
+        design = load_tuned(models)["design"]
+        policy = EIDLQRPolicy.from_env(
+            env, Q=np.diag(design["Q_diagonal"]), R=float(design["R"]),
+            observer_poles=tuple(design["observer_poles"]),
+        )
+        return policy, 4
+    if name in LEARNED:
+        from agents.models import agent_policy, load_agent
+
+        directory = models / name
+        if not (directory / "model.zip").is_file():
+            raise ValueError(
+                f"--policies: {name} needs a trained model in {str(directory)!r}; train it with the "
+                f"command in models/README.md or pass --models DIR"
+            )
+        model, config, _ = load_agent(directory)
+        assert config is not None
+        policy = agent_policy(model, config, env)
+        return policy, policy.eid_column
+    raise ValueError(f"--policies: expected names from {list(POLICIES)}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (policy, scenario) evaluation: the job of a worker."""
+
+    policy: str
+    scenario: dict[str, Any]
+    episodes: int
+    seed: int
+    models: str
+    record: bool = False
+
+
+def evaluate(cell: Cell) -> dict[str, Any]:
+    """Run the cell's episodes as one batch; its row (and the first episode's trace)."""
+    scenario = rip_gym.Scenario.from_dict(cell.scenario)
+    seeds = evaluation_seeds(cell.seed, cell.episodes)
+    env = gym.make_vec(ENV_ID, num_envs=cell.episodes, vectorization_mode="vector_entry_point",
+                       scenario=scenario)
+    policy, eid_column = make_policy(cell.policy, env, cell.models)
+    result = rollout(env, [Controller(policy, slice(0, cell.episodes), eid_column)], seeds,
+                     EPISODE_STEPS, record_rows=[0] if cell.record else [])
+    env.close()
+    fell = [result.fell(i) for i in range(cell.episodes)]
+    held = [result.ase(i) for i in range(cell.episodes) if not fell[i]]
+    row = {
+        "policy": cell.policy,
+        "scenario": scenario.name,
+        "ase_mean": mean_or_none(held),
+        "ase_ci95": ci95_halfwidth(held),
+        "fall_rate": float(np.mean(fell)),
+        "episodes": cell.episodes,
+        "falls": int(np.sum(fell)),
+        "ase_episodes": [result.ase(i) for i in range(cell.episodes)],
+        "fell": fell,
+        "seeds": seeds,
+    }
+    if cell.record:
+        row["trace"] = {key: value.tolist() for key, value in result.trace(0).items()}
+    return row
+
+
+def _cell_text(row: dict[str, Any]) -> str:
+    ase = format_number(row["ase_mean"])
+    ci = row["ase_ci95"]
+    text = ase if ci is None else f"{ase} ± {format_number(ci, 2)}"
+    return f"{text} ({row['falls']}/{row['episodes']} fell)"
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], policies: Sequence[str], scenarios: Sequence[str]) -> str:
+    """Policies x scenarios: ASE ± 95 % CI [rad^2] and falls."""
+    index = {(r["policy"], r["scenario"]): r for r in rows}
+    lines = ["| policy | " + " | ".join(scenarios) + " |", "|---" * (len(scenarios) + 1) + "|"]
+    for policy in policies:
+        cells = [_cell_text(index[(policy, s)]) for s in scenarios]
+        lines.append(f"| {POLICIES[policy]} (`{policy}`) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _score(rows: Sequence[dict[str, Any]], policy: str) -> tuple[float, float]:
+    """(falls, mean ASE) over the scenarios: lower is better."""
+    mine = [r for r in rows if r["policy"] == policy]
+    falls = sum(r["falls"] for r in mine)
+    ases = [r["ase_mean"] for r in mine if r["ase_mean"] is not None]
+    return float(falls), float(np.mean(ases)) if ases else math.inf
+
+
+def bars_figure(rows: Sequence[dict[str, Any]], policies: Sequence[str], scenarios: Sequence[str]) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    index = {(r["policy"], r["scenario"]): r for r in rows}
+    figure, axes = plt.subplots(figsize=(max(8, 1.4 * len(scenarios)), 4.5))
+    width = 0.8 / len(policies)
+    for k, policy in enumerate(policies):
+        x = np.arange(len(scenarios)) + (k - (len(policies) - 1) / 2) * width
+        means = [index[(policy, s)]["ase_mean"] or np.nan for s in scenarios]
+        errors = [index[(policy, s)]["ase_ci95"] or 0.0 for s in scenarios]
+        axes.bar(x, means, width, yerr=errors, capsize=2, label=POLICIES[policy],
+                 hatch="//" if policy in LEARNED else None)
+        for xi, s in zip(x, scenarios):
+            if index[(policy, s)]["falls"]:
+                axes.text(xi, axes.get_ylim()[0], f"{index[(policy, s)]['falls']}↓", ha="center",
+                          va="bottom", fontsize=6, color="red")
+    axes.set_xticks(np.arange(len(scenarios)), scenarios)
+    axes.set_yscale("log")
+    axes.set_ylabel("ASE (eq. 41) [rad²], episodes that held")
+    axes.set_title("ASE ± 95 % CI; red: episodes that fell")
+    axes.legend(fontsize=7, ncol=2)
+    figure.tight_layout()
+    return figure
+
+
+def trajectories_figure(traces: dict[str, dict[str, Any]], scenario: str) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for k, (policy, trace) in enumerate(traces.items()):
+        t = np.asarray(trace["time"])
+        if k == 0:
+            axes[0].plot(t, trace["theta_d"], "k--", lw=1, label="theta_d")
+        axes[0].plot(t, trace["theta"], lw=1, label=POLICIES[policy])
+        axes[1].plot(*break_wraps(t, trace["alpha"]), lw=1, label=POLICIES[policy])
+        axes[2].plot(t, trace["voltage"], lw=0.6, label=POLICIES[policy])
+    axes[0].set_ylabel("theta [rad]")
+    axes[1].set_ylabel("alpha [rad]")
+    axes[2].set_ylabel("voltage [V]")
+    axes[2].set_xlabel("time [s]")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"best model-based and best learned policy, scenario {scenario}, first evaluation episode")
+    figure.tight_layout()
+    return figure
+
+
+@dataclass
+class Args:
+    """Compare learned agents and the paper's controllers on ASE across scenarios."""
+
+    policies: str = ",".join(DEFAULT_POLICIES)
+    """comma-separated policy names"""
+    scenarios: str = ",".join(DEFAULT_SCENARIOS)
+    """comma-separated scenario names, .json files, or JSON (Scenario.to_json objects)"""
+    episodes: int = 20
+    """evaluation episodes per (policy, scenario)"""
+    seed: int = 0
+    """evaluation seed: episode i is reset with 1000000 + 10000 seed + i"""
+    out: str = "results/compare"
+    """output directory"""
+    models: str = "models"
+    """directory of the trained agents and the tuned EID-LQR"""
+    trace_scenario: str = "uncertain"
+    """scenario of the trajectory figure (the first compared one if absent)"""
+    workers: int = 1
+    """processes evaluating cells in parallel"""
+    figures: bool = True
+    """write the figures"""
+    def validate(self) -> None:
+        parse_policies(self.policies)
+        parse_scenarios(self.scenarios)
+        evaluation_seeds(self.seed, self.episodes)
+        if isinstance(self.workers, bool) or self.workers < 1:
+            raise ValueError(f"--workers: expected an integer >= 1, got {self.workers!r}")
+        for policy in parse_policies(self.policies):  # fail before any work: every model is there
+            if policy == "eid_lqr_tuned":
+                load_tuned(Path(self.models))
+            elif policy in LEARNED and not (Path(self.models) / policy / "model.zip").is_file():
+                raise ValueError(
+                    f"--policies: {policy} needs a trained model in "
+                    f"{str(Path(self.models) / policy)!r}; models/README.md has the command that trains it"
+                )
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    args = parse_args(Args, argv, prog="python -m experiments.compare")
+    policies = parse_policies(args.policies)
+    scenarios = parse_scenarios(args.scenarios)
+    names = [s.name for s in scenarios]
+    trace_scenario = args.trace_scenario if args.trace_scenario in names else names[0]
+    cells = [Cell(p, s.to_dict(), args.episodes, args.seed, args.models, record=s.name == trace_scenario)
+             for p in policies for s in scenarios]
+    rows = map_jobs(evaluate, cells, args.workers)
+    traces = {row["policy"]: row.pop("trace") for row in rows if "trace" in row}
+    out = Path(args.out)
+    manifests = {}
+    for policy in policies:
+        manifest_path = Path(args.models) / policy / "manifest.json"
+        if policy in LEARNED and manifest_path.is_file():
+            manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+            manifests[policy] = {k: manifest.get(k) for k in ("seed", "timesteps", "wall_time_s", "git", "sha256", "command")}
+    result = {
+        "rows": rows,
+        "config": {
+            "policies": policies,
+            "scenarios": [s.to_dict() for s in scenarios],
+            "episodes": args.episodes,
+            "seed": args.seed,
+            "evaluation_seeds": evaluation_seeds(args.seed, args.episodes),
+            "episode_steps": EPISODE_STEPS,
+            "env": ENV_ID,
+            "models": manifests,
+            "varies": "start state; plant parameters, noise and impulse times where the scenario draws them",
+        },
+        "git": git_revision(),
+        "command": command_line("experiments.compare", argv),
+    }
+    atomic_write_json(out / "compare.json", result)
+    table = markdown_table(rows, policies, names)
+    text = (
+        f"# ASE (eq. 41) [rad²] ± 95 % CI over the episodes that held, and falls\n\n"
+        f"n = {args.episodes} episodes per cell, 20 s at 1 kHz on {ENV_ID}; between episodes the start "
+        "state varies, and where the scenario draws them the plant parameters, encoder noise and "
+        f"impulse times. Evaluation seeds {EVALUATION_SEED_START + MAX_EPISODES * args.seed}.."
+        f"{EVALUATION_SEED_START + MAX_EPISODES * args.seed + args.episodes - 1}; git {result['git']}.\n\n"
+        + table + "\n"
+    )
+    atomic_write_text(out / "compare.md", text)
+    print(text)
+    if args.figures:
+        import matplotlib.pyplot as plt
+
+        figure = bars_figure(rows, policies, names)
+        atomic_save_figure(figure, out / "compare_bars.png", dpi=120)
+        plt.close(figure)
+        based = [p for p in policies if p in MODEL_BASED]
+        learned = [p for p in policies if p in LEARNED]
+        best = [min(group, key=lambda p: _score(rows, p)) for group in (based, learned) if group]
+        if best:
+            figure = trajectories_figure({p: traces[p] for p in best}, trace_scenario)
+            atomic_save_figure(figure, out / "compare_trajectories.png", dpi=120)
+            plt.close(figure)
+    return result
+
+
+if __name__ == "__main__":
+    main()

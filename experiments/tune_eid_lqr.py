@@ -1,0 +1,186 @@
+"""``eid_lqr_tuned``: EID-LQR with Q, R and the observer poles optimized for ASE without a fall.
+
+``python -m experiments.tune_eid_lqr --out models/eid_lqr_tuned``
+
+The paper's weights (Q = diag(10, 10, 10, 30), R = 1) are not tuned for ASE, so a learned policy
+must also face the best EID-LQR the same training distribution allows. Search space (6
+numbers): log10 of the four diagonal entries of Q, log10 R, and log10 of a factor scaling the
+design observer poles (:data:`baselines.design.DESIGN_OBSERVER_POLES`); the EID filter keeps the
+paper's tau. Objective: the mean ASE (eq. 41) of ``--episodes`` 20 s episodes of
+``rip_gym/RIPTrack-v1`` on the training scenario (``uncertain``, the agents' training
+distribution), with the same training seeds ``0 .. episodes - 1`` for every candidate (common
+random numbers); a candidate whose design fails the paper's stability conditions, or that lets
+one episode fall, scores ``1 + fall rate`` (worse than any that holds), one whose controller
+memory diverges 2. Optimizer:
+``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
+population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget
+(printed and saved as wall time and evaluations) is of the order of a residual agent's training.
+
+Writes ``DIR/controller.json`` (format ``rip-gym-controller/1``: the design, its objective, the
+paper design's objective on the same episodes, the search's config, command, git revision, wall
+time), read by ``experiments.compare``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import rip_gym
+from baselines import EIDLQRPolicy
+from baselines.design import DESIGN_OBSERVER_POLES, PAPER_Q, PAPER_R
+from experiments.common import (
+    Controller,
+    atomic_write_json,
+    command_line,
+    git_revision,
+    parse_args,
+    rollout,
+)
+
+__all__ = ["BOUNDS", "decode", "main", "objective"]
+
+ENV_ID = "rip_gym/RIPTrack-v1"
+EPISODE_STEPS = 20_000
+BOUNDS = [(-1.0, 4.0)] * 4 + [(-2.0, 2.0), (math.log10(0.25), math.log10(4.0))]
+"""log10 bounds of Q's diagonal, R and the observer-pole factor."""
+FORMAT = "rip-gym-controller/1"
+
+
+def decode(x: Sequence[float]) -> dict[str, Any]:
+    """The design of a search point: ``{"Q_diagonal", "R", "observer_poles"}``."""
+    values = np.asarray(x, dtype=np.float64)
+    factor = 10.0 ** values[5]
+    return {
+        "Q_diagonal": (10.0 ** values[:4]).tolist(),
+        "R": float(10.0 ** values[4]),
+        "observer_poles": [float(factor * p) for p in DESIGN_OBSERVER_POLES],
+    }
+
+
+def encode(design: dict[str, Any]) -> np.ndarray:
+    factor = design["observer_poles"][0] / DESIGN_OBSERVER_POLES[0]
+    return np.log10([*design["Q_diagonal"], design["R"], factor])
+
+
+PAPER_DESIGN = {"Q_diagonal": np.diag(PAPER_Q).tolist(), "R": PAPER_R, "observer_poles": list(DESIGN_OBSERVER_POLES)}
+
+
+class Evaluator:
+    """The objective on fixed episodes (one vector env, reused)."""
+
+    def __init__(self, scenario: str | rip_gym.Scenario, episodes: int) -> None:
+        self.env = gym.make_vec(ENV_ID, num_envs=episodes, vectorization_mode="vector_entry_point",
+                                scenario=scenario)
+        self.seeds = list(range(episodes))
+        self.calls = 0
+
+    def details(self, design: dict[str, Any]) -> dict[str, Any]:
+        self.calls += 1
+        try:
+            policy = EIDLQRPolicy.from_env(
+                self.env, Q=np.diag(design["Q_diagonal"]), R=design["R"],
+                observer_poles=tuple(design["observer_poles"]),
+            )
+        except ValueError as error:
+            return {"objective": 2.0, "design_error": str(error)}
+        n = len(self.seeds)
+        try:
+            result = rollout(self.env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS)
+        except ValueError as error:  # the controller's memory diverged: the loop is unstable
+            return {"objective": 2.0, "diverged": str(error)[:200]}
+        falls = [result.fell(i) for i in range(n)]
+        ases = [result.ase(i) for i in range(n)]
+        fall_rate = float(np.mean(falls))
+        mean_ase = float(np.mean([a for a in ases if a is not None])) if any(a is not None for a in ases) else None
+        objective = 1.0 + fall_rate if fall_rate > 0 or mean_ase is None else mean_ase
+        return {"objective": objective, "ase_mean": mean_ase, "fall_rate": fall_rate}
+
+    def __call__(self, x: np.ndarray) -> float:
+        return float(self.details(decode(x))["objective"])
+
+
+def objective(design: dict[str, Any], scenario: str = "uncertain", episodes: int = 16) -> dict[str, Any]:
+    """The objective of one design (module docstring), with its mean ASE and fall rate."""
+    return Evaluator(scenario, episodes).details(design)
+
+
+@dataclass
+class Args:
+    """Tune EID-LQR's Q, R and observer poles for ASE without a fall on the training scenario."""
+
+    out: str = "models/eid_lqr_tuned"
+    """output directory (controller.json)"""
+    scenario: str = "uncertain"
+    """training scenario (the agents')"""
+    episodes: int = 16
+    """episodes per candidate (training seeds 0 .. episodes - 1)"""
+    maxiter: int = 12
+    """differential-evolution generations"""
+    popsize: int = 8
+    """population per generation, times the 6 search dimensions"""
+    seed: int = 0
+    """seed of the optimizer"""
+
+    def validate(self) -> None:
+        rip_gym.get_scenario(self.scenario)
+        for name in ("episodes", "maxiter", "popsize"):
+            value = getattr(self, name)
+            if value < 1:
+                raise ValueError(f"--{name}: expected an integer >= 1, got {value}")
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    from scipy.optimize import differential_evolution  # type: ignore[import-untyped]
+
+    args = parse_args(Args, argv, prog="python -m experiments.tune_eid_lqr")
+    evaluator = Evaluator(args.scenario, args.episodes)
+    start = time.perf_counter()
+    paper = evaluator.details(PAPER_DESIGN)
+    rng = np.random.default_rng(args.seed)
+    population = np.array([rng.uniform(lo, hi, args.popsize * len(BOUNDS)) for lo, hi in BOUNDS]).T
+    population[0] = np.clip(encode(PAPER_DESIGN), [b[0] for b in BOUNDS], [b[1] for b in BOUNDS])
+    history: list[float] = []
+
+    def progress(intermediate_result: Any) -> None:
+        history.append(float(intermediate_result.fun))
+        print(f"generation {len(history)}: best objective {intermediate_result.fun:.5g} "
+              f"({time.perf_counter() - start:.0f} s, {evaluator.calls} evaluations)", flush=True)
+
+    found = differential_evolution(
+        evaluator, BOUNDS, maxiter=args.maxiter, popsize=args.popsize, init=population,
+        seed=args.seed, polish=False, tol=0.0, callback=progress, updating="immediate",
+    )
+    design = decode(found.x)
+    best = evaluator.details(design)
+    wall = time.perf_counter() - start
+    result = {
+        "format": FORMAT,
+        "name": "eid_lqr_tuned",
+        "design": design,
+        "training": {"scenario": args.scenario, "episodes": args.episodes,
+                     "seeds": evaluator.seeds, **best},
+        "paper_design": {"design": PAPER_DESIGN, **paper},
+        "search": {"optimizer": "scipy.optimize.differential_evolution", "bounds_log10": BOUNDS,
+                   "maxiter": args.maxiter, "popsize": args.popsize, "seed": args.seed,
+                   "evaluations": evaluator.calls, "best_per_generation": history},
+        "wall_time_s": round(wall, 1),
+        "git": git_revision(),
+        "command": command_line("experiments.tune_eid_lqr", argv),
+    }
+    atomic_write_json(Path(args.out) / "controller.json", result)
+    print(f"paper design: objective {paper['objective']:.5g}; tuned: {best['objective']:.5g} "
+          f"(Q diag {np.round(design['Q_diagonal'], 3).tolist()}, R {design['R']:.4g}, poles "
+          f"{np.round(design['observer_poles'], 1).tolist()}); {wall:.0f} s, {evaluator.calls} evaluations")
+    return result
+
+
+if __name__ == "__main__":
+    main()

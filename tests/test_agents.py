@@ -1,0 +1,356 @@
+"""The agents: the 100 Hz agent env, residual hybrids, training, checkpoints, safe loading.
+
+Budgets are tiny (a few hundred agent steps): these tests check the machinery, not what an agent
+learns (``experiments.compare`` measures that).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import pathlib
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import cloudpickle
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rip_gym  # noqa: F401 - registers the envs
+from agents.config import AgentConfig, load_hyperparams, parse_policy_kwargs
+from agents.control import AgentEnv, AgentPolicy, TrainingReward, make_base
+from agents.models import (
+    ActorWarmup,
+    UntrustedFileError,
+    agent_policy,
+    build_model,
+    load_agent,
+    make_vec_env,
+)
+from agents.train import train
+from baselines import EIDLQRPolicy
+from experiments.common import Controller, rollout
+
+TRACK_ID = "rip_gym/RIPTrack-v1"
+
+
+def tiny(algo: str, residual: bool = False, **extra: Any) -> AgentConfig:
+    """A config with a tiny budget and network."""
+    hyperparams: dict[str, Any] = {
+        "policy": "MlpPolicy", "n_timesteps": 200, "scenario": "uncertain",
+        "policy_kwargs": "dict(net_arch=[16, 16])",
+    }
+    if algo in ("sac", "td3"):
+        hyperparams.update(learning_starts=50, batch_size=32, buffer_size=2000)
+    else:
+        hyperparams.update(n_steps=64, batch_size=32, n_epochs=2)
+    if residual:
+        hyperparams.update(residual_scale=1.0)
+    hyperparams.update(extra)
+    return AgentConfig(algo, "track", residual, hyperparams, "test")
+
+
+def parameters(model: Any) -> dict[str, np.ndarray]:
+    return {k: v.detach().numpy().copy() for k, v in model.policy.state_dict().items()}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """One tiny trained model per algorithm and a residual SAC, with checkpoints."""
+    root = tmp_path_factory.mktemp("models")
+    paths = {}
+    for name, config in {
+        "ppo": tiny("ppo"), "sac": tiny("sac"), "td3": tiny("td3"),
+        "residual_sac": tiny("sac", residual=True, actor_warmup_steps=100),
+        "residual_td3": tiny("td3", residual=True, noise_type="normal", noise_std=0.1),
+        "residual_ppo": tiny("ppo", residual=True),
+    }.items():
+        train(config, root / name, seed=3, checkpoint_freq=100, name=name)
+        paths[name] = root / name
+    return paths
+
+
+# --- the agent env -----------------------------------------------------------------------------
+
+
+def test_agent_env_without_base_is_the_env_at_decimation_period() -> None:
+    """Holding the agent's action over 10 physics steps is the env at decimation=10 (until the
+    pendulum falls: the agent env ends at the physics step of the fall, the decimated env at the
+    end of its period)."""
+    env = AgentEnv(gym.make(TRACK_ID, scenario="nominal"))
+    reference = gym.make(TRACK_ID, scenario="nominal", decimation=10)
+    observation, _ = env.reset(seed=5)
+    expected, _ = reference.reset(seed=5)
+    np.testing.assert_array_equal(observation, expected)
+    rng = np.random.default_rng(0)
+    compared = 0
+    for _ in range(50):
+        action = rng.uniform(-0.3, 0.3, 1).astype(np.float32)
+        observation, reward, terminated, _, _ = env.step(action)
+        expected, *_ = reference.step(action)
+        if terminated:
+            break
+        np.testing.assert_array_equal(observation, expected)
+        assert 0.0 < reward + 0.01 * float(action[0]) ** 2 <= 1.0
+        compared += 1
+    assert compared >= 10
+
+
+def test_residual_env_observes_the_base_internals() -> None:
+    """14 elements: the env's 8, x_hat, d_f and the base command (both / voltage limit)."""
+    inner = gym.make(TRACK_ID, scenario="uncertain")
+    base = make_base("eid_lqr", inner)
+    env = AgentEnv(inner, base=base, scale=1.0)
+    observation, _ = env.reset(seed=1)
+    assert observation.shape == (14,) and env.observation_space.contains(observation)
+    base_action, memory = base.predict(observation[:8])
+    initial = base._initial_memory(observation[None, :8].astype(np.float64))[0]
+    np.testing.assert_allclose(observation[8:12], initial[:4], rtol=1e-6)
+    assert observation[12] == 0.0
+    assert observation[13] == base_action[0]
+
+
+def test_agent_env_rejects_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="decimation"):
+        AgentEnv(gym.make(TRACK_ID, decimation=10))
+    inner = gym.make(TRACK_ID)
+    with pytest.raises(ValueError, match="scale"):
+        AgentEnv(inner, base=make_base("eid_lqr", inner))
+    with pytest.raises(ValueError, match="base"):
+        make_base("mpc", inner)
+    with pytest.raises(ValueError, match="error_scale"):
+        TrainingReward(error_scale=0.0)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+def test_untrained_residual_equals_base_bit_for_bit(algo: str) -> None:
+    """The zero last layer: the hybrid's trajectory is EID-LQR's, in the env and as a policy."""
+    config = tiny(algo, residual=True)
+    vec = make_vec_env(config, seed=0)
+    model = build_model(config, vec, seed=0)
+    inner = gym.make(TRACK_ID, scenario="uncertain")
+    env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=config.residual_scale)
+    observation, _ = env.reset(seed=11)
+    states = []
+    for _ in range(100):
+        action, _ = model.predict(observation, deterministic=True)
+        assert action[0] == 0.0
+        observation, _, _, _, info = env.step(action)
+        states.append(info["state"])
+    alone = gym.make(TRACK_ID, scenario="uncertain")
+    obs, _ = alone.reset(seed=11)
+    policy = EIDLQRPolicy.from_env(alone)
+    memory = None
+    expected = []
+    for k in range(1000):
+        command, memory = policy.predict(obs, memory)
+        obs, _, _, _, info = alone.step(command)
+        if k % 10 == 9:
+            expected.append(info["state"])
+    np.testing.assert_array_equal(np.array(states), np.array(expected))
+
+    venv = gym.make_vec(TRACK_ID, num_envs=2, vectorization_mode="vector_entry_point", scenario="uncertain")
+    hybrid = AgentPolicy(model, make_base("eid_lqr", venv), config.residual_scale, 10.0)
+    first = rollout(venv, [Controller(hybrid, slice(0, 2), hybrid.eid_column)], [4, 5], 2000, record_rows=[0, 1])
+    second = rollout(venv, [Controller(EIDLQRPolicy.from_env(venv), slice(0, 2), 4)], [4, 5], 2000,
+                     record_rows=[0, 1])
+    for name in first.traces:
+        np.testing.assert_array_equal(first.traces[name], second.traces[name], err_msg=name)
+
+
+def test_agent_policy_acts_as_in_training() -> None:
+    """The 1 kHz policy of a residual agent reproduces AgentEnv's trajectory for a nonzero actor."""
+    config = tiny("sac", residual=True)
+    model = build_model(config, make_vec_env(config), seed=0)
+    import torch
+
+    with torch.no_grad():
+        model.actor.mu.bias.fill_(0.3)  # a residual that acts
+    inner = gym.make(TRACK_ID, scenario="nominal")
+    env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=1.0)
+    observation, _ = env.reset(seed=2)
+    via_env = []
+    for _ in range(30):
+        action, _ = model.predict(observation, deterministic=True)
+        observation, _, _, _, info = env.step(action)
+        via_env.append(info["state"])
+    single = gym.make(TRACK_ID, scenario="nominal")
+    obs, _ = single.reset(seed=2)
+    policy = AgentPolicy(model, make_base("eid_lqr", single), 1.0, 10.0)
+    memory = None
+    via_policy = []
+    for k in range(300):
+        command, memory = policy.predict(obs, memory)
+        obs, _, _, _, info = single.step(command)
+        if k % 10 == 9:
+            via_policy.append(info["state"])
+    np.testing.assert_array_equal(np.array(via_env), np.array(via_policy))
+
+
+# --- training, saving, loading -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["ppo", "sac", "td3", "residual_sac", "residual_td3", "residual_ppo"])
+def test_training_writes_a_model_that_loads_and_predicts_identically(trained: dict[str, Path], name: str) -> None:
+    manifest = json.loads((trained[name] / "manifest.json").read_text())
+    for key in ("config", "command", "seed", "wall_time_s", "timesteps", "git", "sha256"):
+        assert key in manifest
+    assert manifest["timesteps"] >= 200
+    model, config, _ = load_agent(trained[name])
+    again, _, _ = load_agent(trained[name] / "model.zip")
+    observations = np.random.default_rng(0).normal(size=(5, model.observation_space.shape[0])).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(observations, deterministic=True)[0],
+                                  again.predict(observations, deterministic=True)[0])
+    assert (trained[name] / "tensorboard").is_dir()
+    venv = gym.make_vec(TRACK_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    policy = agent_policy(model, config, venv)
+    command, memory = policy.predict(venv.reset(seed=[0, 1])[0])
+    assert command.shape == (2, 1) and np.all(np.abs(command) <= 1)
+
+
+def test_same_seed_same_model(tmp_path: Path) -> None:
+    config = tiny("sac", n_timesteps=150)
+    train(config, tmp_path / "a", seed=7, checkpoint_freq=10_000)
+    train(config, tmp_path / "b", seed=7, checkpoint_freq=10_000)
+    first, _, _ = load_agent(tmp_path / "a")
+    second, _, _ = load_agent(tmp_path / "b")
+    a, b = parameters(first), parameters(second)
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    fresh = build_model(config, make_vec_env(config), seed=7)
+    assert any(not np.array_equal(a[k], v) for k, v in parameters(fresh).items())  # it did learn
+
+
+def test_actor_warmup_trains_only_the_critic(tmp_path: Path) -> None:
+    config = tiny("sac", residual=True, n_timesteps=150, actor_warmup_steps=10_000)
+    vec = make_vec_env(config, seed=0)
+    model = build_model(config, vec, seed=0)
+    actor = {k: v.clone() for k, v in model.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in model.critic.state_dict().items()}
+    model.learn(150, callback=ActorWarmup(10_000))
+    for key, value in model.actor.state_dict().items():
+        assert value.equal(actor[key]), key
+    assert any(not value.equal(critic[key]) for key, value in model.critic.state_dict().items())
+    assert all(p.requires_grad for p in model.actor.parameters())  # released at the end
+
+
+def test_resume_continues_the_timestep_count(trained: dict[str, Path], tmp_path: Path) -> None:
+    checkpoint = trained["residual_sac"] / "checkpoints" / "step_100.zip"
+    assert checkpoint.is_file() and checkpoint.with_suffix(".json").is_file()
+    config = tiny("sac", residual=True, actor_warmup_steps=100, n_timesteps=300)
+    path = train(config, tmp_path / "resumed", seed=3, checkpoint_freq=1000, resume=checkpoint)
+    manifest = json.loads((path.parent / "manifest.json").read_text())
+    assert manifest["timesteps"] == 300
+    model, _, _ = load_agent(path)
+    assert model.num_timesteps == 300
+
+
+def test_truncated_checkpoint_is_a_clear_error(trained: dict[str, Path], tmp_path: Path) -> None:
+    source = trained["sac"] / "checkpoints"
+    for file in source.glob("step_100*"):
+        (tmp_path / file.name).write_bytes(file.read_bytes())
+    zip_path = tmp_path / "step_100.zip"
+    data = zip_path.read_bytes()
+    zip_path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="truncated or corrupt"):
+        train(tiny("sac", n_timesteps=300), tmp_path / "out", resume=zip_path)
+    zip_path.write_bytes(data)
+    replay = tmp_path / "step_100.replay.npz"
+    replay.write_bytes(replay.read_bytes()[:100])
+    with pytest.raises(ValueError, match="replay buffer.*truncated or corrupt"):
+        train(tiny("sac", n_timesteps=300), tmp_path / "out", resume=zip_path)
+    (tmp_path / "step_100.json").unlink()
+    with pytest.raises(UntrustedFileError, match="not a rip-gym checkpoint"):
+        train(tiny("sac", n_timesteps=300), tmp_path / "out", resume=zip_path)
+    assert not (tmp_path / "out" / "model.zip").exists()
+
+
+class _Payload:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> Any:
+        return (pathlib.Path.touch, (pathlib.Path(self.marker),))
+
+
+def _plant(source: Path, target: Path, marker: Path) -> None:
+    with zipfile.ZipFile(source) as archive:
+        files = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(files["data"])
+    payload = {":type:": "<class 'object'>",
+               ":serialized:": base64.b64encode(cloudpickle.dumps(_Payload(marker))).decode()}
+    data["observation_space"] = payload
+    data["planted"] = payload
+    files["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, content in files.items():
+            archive.writestr(name, content)
+
+
+def test_planted_payload_is_refused_or_never_unpickled(trained: dict[str, Path], tmp_path: Path) -> None:
+    marker = tmp_path / "payload-ran"
+    foreign = tmp_path / "foreign" / "model.zip"
+    foreign.parent.mkdir()
+    _plant(trained["sac"] / "model.zip", foreign, marker)
+    with pytest.raises(UntrustedFileError, match="trust=True"):
+        load_agent(foreign)
+    # beside the genuine manifest the sha256 no longer matches
+    (foreign.parent / "manifest.json").write_text((trained["sac"] / "manifest.json").read_text())
+    with pytest.raises(UntrustedFileError, match="does not match its manifest"):
+        load_agent(foreign)
+    # with a forged manifest the pickled objects are replaced, never unpickled
+    manifest = json.loads((trained["sac"] / "manifest.json").read_text())
+    from agents.models import sha256
+
+    manifest["sha256"] = sha256(foreign)
+    (foreign.parent / "manifest.json").write_text(json.dumps(manifest))
+    model, _, _ = load_agent(foreign)
+    assert model.observation_space.shape == (8,)
+    assert not marker.exists()
+    # the genuine file's payload check: a sanity check that the payload does run when unpickled
+    cloudpickle.loads(base64.b64decode(json.loads(zipfile.ZipFile(foreign).read("data"))["planted"][":serialized:"]))
+    assert marker.exists()
+
+
+def test_python_tagged_yaml_is_refused(tmp_path: Path) -> None:
+    marker = tmp_path / "yaml-ran"
+    path = tmp_path / "sac.yml"
+    path.write_text(f"RIPTrack-v1: !!python/object/apply:pathlib.Path.touch [!!python/object/apply:pathlib.Path ['{marker}']]\n")
+    with pytest.raises(ValueError, match="refused.*safe_load"):
+        load_hyperparams("sac", path=path)
+    assert not marker.exists()
+
+
+def test_hyperparameter_files_parse_and_check_their_keys(tmp_path: Path) -> None:
+    for algo in ("ppo", "sac", "td3"):
+        for residual in (False, True):
+            config = load_hyperparams(algo, residual=residual)
+            assert config.n_timesteps > 0
+    assert load_hyperparams("sac", "swingup").task == "swingup"
+    assert parse_policy_kwargs("dict(net_arch=[64, 64], activation_fn=nn.Tanh)")["net_arch"] == [64, 64]
+    with pytest.raises(ValueError, match="literal"):
+        parse_policy_kwargs("dict(net_arch=__import__('os').getcwd())")
+    with pytest.raises(ValueError, match="env_wrapper.*refused"):
+        AgentConfig("sac", "track", False, {"env_wrapper": "x.Y"})
+    with pytest.raises(ValueError, match="unknown key.*learning_rat"):
+        AgentConfig("sac", "track", False, {"learning_rat": 1e-3})
+    with pytest.raises(ValueError, match="residual"):
+        AgentConfig("sac", "track", False, {"residual_scale": 1.0})
+    path = tmp_path / "x.yml"
+    path.write_text("Other-v0: {}\n")
+    with pytest.raises(ValueError, match="no entry 'RIPTrack-v1'"):
+        load_hyperparams("sac", path=path)
+
+
+def test_train_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from agents.train import main
+
+    with pytest.raises(SystemExit):
+        main(["--algo", "sac", "--scenario", "bogus", "--out", str(tmp_path)])
+    assert "bogus" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--algo", "sac", "--seed", "1000000", "--out", str(tmp_path)])
+    assert "--seed" in capsys.readouterr().err
