@@ -126,7 +126,8 @@ def base_step(base: Any | None, observation: np.ndarray, memory: np.ndarray | No
     if memory is None and base.state_size:
         memory = base._initial_memory(batch)
     internals = np.empty((n, len(INTERNAL_NAMES)), np.float32)
-    internals[:, :5] = _internals_before(base, batch, memory)
+    with np.errstate(over="ignore"):  # a diverged observer: inf, as its memory
+        internals[:, :5] = _internals_before(base, batch, memory)
     action, memory = base.predict(batch, memory)
     internals[:, 5] = action[:, 0]
     return BaseStep(action[:, 0], memory, internals)
@@ -348,6 +349,8 @@ class AgentPolicy:
             agent_observation = observations32[decide]
             if self.base is not None:
                 agent_observation = np.concatenate([agent_observation, step.internals[decide]], axis=1)
+                if not np.isfinite(agent_observation).all():  # a base whose memory diverged
+                    agent_observation = np.nan_to_num(agent_observation, nan=0.0, posinf=0.0, neginf=0.0)
             action, _ = self.agent.predict(agent_observation, deterministic=True)
             memory[decide, -2] = np.clip(np.asarray(action, np.float32).reshape(-1), -1.0, 1.0)
         memory[:, -1] += 1

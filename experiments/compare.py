@@ -18,6 +18,11 @@ training seeds are below 1,000,000 (``agents.train`` refuses others), so no eval
 starts where a training run's first episode did, and the held-out ``ood`` plants (every parameter
 within +-30 %, one control period of delay) are in no agent's training distribution.
 
+``--task swingup`` compares the swing-up controllers on ``rip_gym/RIPSwingUp-v1`` (30 s from
+hanging): the energy swing-up with the EID-LQR catch and the agents trained from hanging; there
+the ASE is over the tracking phase after the catch, and an episode that never catches counts as
+failed (``fall_rate``; ``catch_rate`` is reported too).
+
 The learned agents are read from ``--models`` (default ``models/``, the shipped ones; see their
 ``manifest.json``), ``eid_lqr_tuned`` from ``models/eid_lqr_tuned/controller.json``
 (``python -m experiments.tune_eid_lqr``). Writes ``DIR/compare.json`` (rows, config, git),
@@ -70,6 +75,8 @@ __all__ = [
 ENV_ID = "rip_gym/RIPTrack-v1"
 EPISODE_STEPS = 20_000
 """20 s at 1 kHz."""
+TASKS = {"track": (ENV_ID, EPISODE_STEPS), "swingup": ("rip_gym/RIPSwingUp-v1", 30_000)}
+"""Env id and episode steps (1 kHz) of each task."""
 
 EVALUATION_SEED_START = 1_000_000
 """Evaluation seeds start here; training seeds (agents.train) are below."""
@@ -90,8 +97,17 @@ LEARNED = {
     "residual_td3": "TD3 residual on EID-LQR",
     "residual_ppo": "PPO residual on EID-LQR",
 }
-POLICIES = {**MODEL_BASED, **LEARNED}
+SWING_UP_MODEL_BASED = {"swingup_eid_lqr": "energy swing-up + EID-LQR"}
+SWING_UP_LEARNED = {
+    "sac_swingup": "SAC from hanging",
+    "residual_sac_swingup": "SAC residual on swing-up + EID-LQR",
+}
+POLICIES = {**MODEL_BASED, **LEARNED, **SWING_UP_MODEL_BASED, **SWING_UP_LEARNED}
 """Policy names and labels."""
+TASK_POLICIES = {
+    "track": (*MODEL_BASED, *LEARNED),
+    "swingup": (*SWING_UP_MODEL_BASED, *SWING_UP_LEARNED),
+}
 
 DEFAULT_POLICIES = ("pd", "lqr", "eid_lqr", "eid_lqr_tuned", "ppo", "sac", "td3", "residual_sac", "residual_td3")
 DEFAULT_SCENARIOS = ("ideal", "nominal", "uncertain", "impulse", "noisy", "stress", "ood")
@@ -108,13 +124,16 @@ def evaluation_seeds(seed: int, episodes: int) -> list[int]:
     return [EVALUATION_SEED_START + MAX_EPISODES * seed + i for i in range(episodes)]
 
 
-def parse_policies(text: str) -> list[str]:
+def parse_policies(text: str, task: str = "track") -> list[str]:
     """Comma-separated policy names; an unknown one is an error listing the known names."""
+    if task not in TASKS:
+        raise ValueError(f"--task: expected one of {list(TASKS)}, got {task!r}")
+    known = TASK_POLICIES[task]
     names = [name.strip() for name in text.split(",") if name.strip()]
-    unknown = [name for name in names if name not in POLICIES]
+    unknown = [name for name in names if name not in known]
     if unknown or not names or len(set(names)) != len(names):
         raise ValueError(
-            f"--policies: expected distinct names from {list(POLICIES)}, got {text!r}"
+            f"--policies: expected distinct names from {list(known)} (--task {task}), got {text!r}"
             + (f" (unknown: {unknown})" if unknown else "")
         )
     return names
@@ -191,6 +210,10 @@ def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any
         return LQRPolicy.from_env(env), None
     if name == "eid_lqr":
         return EIDLQRPolicy.from_env(env), 4
+    if name == "swingup_eid_lqr":
+        from baselines import EnergySwingUpPolicy
+
+        return EnergySwingUpPolicy.from_env(env, catch="eid_lqr"), 5
     models = Path(models)
     if name == "eid_lqr_tuned":
         design = load_tuned(models)["design"]
@@ -199,7 +222,7 @@ def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any
             observer_poles=tuple(design["observer_poles"]),
         )
         return policy, 4
-    if name in LEARNED:
+    if name in LEARNED or name in SWING_UP_LEARNED:
         from agents.models import agent_policy, load_agent
 
         directory = models / name
@@ -225,19 +248,21 @@ class Cell:
     seed: int
     models: str
     record: bool = False
+    task: str = "track"
 
 
 def evaluate(cell: Cell) -> dict[str, Any]:
     """Run the cell's episodes as one batch; its row (and the first episode's trace)."""
     scenario = rip_gym.Scenario.from_dict(cell.scenario)
     seeds = evaluation_seeds(cell.seed, cell.episodes)
-    env = gym.make_vec(ENV_ID, num_envs=cell.episodes, vectorization_mode="vector_entry_point",
+    env_id, steps = TASKS[cell.task]
+    env = gym.make_vec(env_id, num_envs=cell.episodes, vectorization_mode="vector_entry_point",
                        scenario=scenario)
     policy, eid_column = make_policy(cell.policy, env, cell.models)
     result = rollout(env, [Controller(policy, slice(0, cell.episodes), eid_column)], seeds,
-                     EPISODE_STEPS, record_rows=[0] if cell.record else [])
+                     steps, record_rows=[0] if cell.record else [])
     env.close()
-    fell = [result.fell(i) for i in range(cell.episodes)]
+    fell = [result.fell(i) or not result.caught[i] for i in range(cell.episodes)]
     held = [result.ase(i) for i in range(cell.episodes) if not fell[i]]
     row = {
         "policy": cell.policy,
@@ -247,6 +272,7 @@ def evaluate(cell: Cell) -> dict[str, Any]:
         "fall_rate": float(np.mean(fell)),
         "episodes": cell.episodes,
         "falls": int(np.sum(fell)),
+        "catch_rate": float(np.mean(result.caught)),
         "ase_episodes": [result.ase(i) for i in range(cell.episodes)],
         "fell": fell,
         "seeds": seeds,
@@ -260,6 +286,9 @@ def _cell_text(row: dict[str, Any]) -> str:
     ase = format_number(row["ase_mean"])
     ci = row["ase_ci95"]
     text = ase if ci is None else f"{ase} ± {format_number(ci, 2)}"
+    if row.get("catch_rate", 1.0) < 1.0:
+        missed = round((1.0 - row["catch_rate"]) * row["episodes"])
+        return f"{text} ({row['falls']}/{row['episodes']} fell or not caught; {missed} not caught)"
     return f"{text} ({row['falls']}/{row['episodes']} fell)"
 
 
@@ -295,7 +324,7 @@ def bars_figure(rows: Sequence[dict[str, Any]], policies: Sequence[str], scenari
         means = [index[(policy, s)]["ase_mean"] or np.nan for s in scenarios]
         errors = [index[(policy, s)]["ase_ci95"] or 0.0 for s in scenarios]
         axes.bar(x, means, width, yerr=errors, capsize=2, label=POLICIES[policy],
-                 hatch="//" if policy in LEARNED else None)
+                 hatch="//" if policy in LEARNED or policy in SWING_UP_LEARNED else None)
         for xi, s in zip(x, scenarios):
             if index[(policy, s)]["falls"]:
                 axes.text(xi, axes.get_ylim()[0], f"{index[(policy, s)]['falls']}↓", ha="center",
@@ -337,8 +366,11 @@ def trajectories_figure(traces: dict[str, dict[str, Any]], scenario: str) -> Any
 class Args:
     """Compare learned agents and the paper's controllers on ASE across scenarios."""
 
-    policies: str = ",".join(DEFAULT_POLICIES)
-    """comma-separated policy names"""
+    policies: str = ""
+    """comma-separated policy names; default: pd, lqr, eid_lqr, eid_lqr_tuned, ppo, sac, td3,
+    residual_sac, residual_td3 (--task swingup: swingup_eid_lqr, sac_swingup, residual_sac_swingup)"""
+    task: str = "track"
+    """track: RIPTrack-v1, 20 s from near upright; swingup: RIPSwingUp-v1, 30 s from hanging"""
     scenarios: str = ",".join(DEFAULT_SCENARIOS)
     """comma-separated scenario names, .json files, or JSON (Scenario.to_json objects)"""
     episodes: int = 20
@@ -356,15 +388,17 @@ class Args:
     figures: bool = True
     """write the figures"""
     def validate(self) -> None:
-        parse_policies(self.policies)
+        if not self.policies:
+            self.policies = ",".join(DEFAULT_POLICIES if self.task == "track" else TASK_POLICIES.get(self.task, ()))
+        parse_policies(self.policies, self.task)
         parse_scenarios(self.scenarios)
         evaluation_seeds(self.seed, self.episodes)
         if isinstance(self.workers, bool) or self.workers < 1:
             raise ValueError(f"--workers: expected an integer >= 1, got {self.workers!r}")
-        for policy in parse_policies(self.policies):  # fail before any work: every model is there
+        for policy in parse_policies(self.policies, self.task):  # fail before any work
             if policy == "eid_lqr_tuned":
                 load_tuned(Path(self.models))
-            elif policy in LEARNED and not (Path(self.models) / policy / "model.zip").is_file():
+            elif (policy in LEARNED or policy in SWING_UP_LEARNED) and not (Path(self.models) / policy / "model.zip").is_file():
                 raise ValueError(
                     f"--policies: {policy} needs a trained model in "
                     f"{str(Path(self.models) / policy)!r}; models/README.md has the command that trains it"
@@ -373,19 +407,20 @@ class Args:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args = parse_args(Args, argv, prog="python -m experiments.compare")
-    policies = parse_policies(args.policies)
+    policies = parse_policies(args.policies, args.task)
+    env_id, steps = TASKS[args.task]
     scenarios = parse_scenarios(args.scenarios)
     names = [s.name for s in scenarios]
     trace_scenario = args.trace_scenario if args.trace_scenario in names else names[0]
-    cells = [Cell(p, s.to_dict(), args.episodes, args.seed, args.models, record=s.name == trace_scenario)
-             for p in policies for s in scenarios]
+    cells = [Cell(p, s.to_dict(), args.episodes, args.seed, args.models, record=s.name == trace_scenario,
+                  task=args.task) for p in policies for s in scenarios]
     rows = map_jobs(evaluate, cells, args.workers)
     traces = {row["policy"]: row.pop("trace") for row in rows if "trace" in row}
     out = Path(args.out)
     manifests = {}
     for policy in policies:
         manifest_path = Path(args.models) / policy / "manifest.json"
-        if policy in LEARNED and manifest_path.is_file():
+        if policy not in MODEL_BASED and policy not in SWING_UP_MODEL_BASED and manifest_path.is_file():
             manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
             manifests[policy] = {k: manifest.get(k) for k in ("seed", "timesteps", "wall_time_s", "git", "sha256", "command")}
     result = {
@@ -396,8 +431,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             "episodes": args.episodes,
             "seed": args.seed,
             "evaluation_seeds": evaluation_seeds(args.seed, args.episodes),
-            "episode_steps": EPISODE_STEPS,
-            "env": ENV_ID,
+            "episode_steps": steps,
+            "env": env_id,
+            "task": args.task,
             "models": manifests,
             "varies": "start state; plant parameters, noise and impulse times where the scenario draws them",
         },
@@ -408,7 +444,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     table = markdown_table(rows, policies, names)
     text = (
         f"# ASE (eq. 41) [rad²] ± 95 % CI over the episodes that held, and falls\n\n"
-        f"n = {args.episodes} episodes per cell, 20 s at 1 kHz on {ENV_ID}; between episodes the start "
+        f"n = {args.episodes} episodes per cell, {steps / 1000:g} s at 1 kHz on {env_id}; between episodes the start "
         "state varies, and where the scenario draws them the plant parameters, encoder noise and "
         f"impulse times. Evaluation seeds {EVALUATION_SEED_START + MAX_EPISODES * args.seed}.."
         f"{EVALUATION_SEED_START + MAX_EPISODES * args.seed + args.episodes - 1}; git {result['git']}.\n\n"
@@ -422,8 +458,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         figure = bars_figure(rows, policies, names)
         atomic_save_figure(figure, out / "compare_bars.png", dpi=120)
         plt.close(figure)
-        based = [p for p in policies if p in MODEL_BASED]
-        learned = [p for p in policies if p in LEARNED]
+        based = [p for p in policies if p in MODEL_BASED or p in SWING_UP_MODEL_BASED]
+        learned = [p for p in policies if p in LEARNED or p in SWING_UP_LEARNED]
         best = [min(group, key=lambda p: _score(rows, p)) for group in (based, learned) if group]
         if best:
             figure = trajectories_figure({p: traces[p] for p in best}, trace_scenario)

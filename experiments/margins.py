@@ -16,7 +16,9 @@ Controllers (``--controllers``), all designed on the paper's friction-free model
 ``QubeServo2Params.ideal()`` (what :mod:`experiments.table2` uses on the ideal plant) at the env's
 1 kHz period: ``"pd"`` (case 1, :class:`baselines.PDPolicy`), ``"lqr"`` (case 2, LQR with the state
 observer, no EID, :class:`baselines.LQRPolicy`) and ``"eid_lqr"`` (case 3,
-:class:`baselines.EIDLQRPolicy`).
+:class:`baselines.EIDLQRPolicy`); and the trained agents of ``--models`` (:data:`LEARNED`, e.g.
+``residual_sac``, whose base EID-LQR is designed the same way; a pure agent has no design model,
+so ``model_error`` cannot break it and its margin there is the top of the range).
 
 **Holds.** A controller holds at magnitude m of an effect when, on the ideal plant (scenario
 ``"ideal"``: no friction, cable, dead-band, quantization, noise or delay) plus that one effect at
@@ -115,6 +117,7 @@ is an independent job, run by ``--workers`` (default 2) spawned processes.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import math
 import time
@@ -158,8 +161,23 @@ __all__ = [
     "main",
 ]
 
-CONTROLLERS = {"pd": "PD (case 1)", "lqr": "LQR, no EID (case 2)", "eid_lqr": "EID-LQR (case 3)"}
-"""Controller keys and names; every one is designed on ``QubeServo2Params.ideal()``."""
+BASELINES = {"pd": "PD (case 1)", "lqr": "LQR, no EID (case 2)", "eid_lqr": "EID-LQR (case 3)"}
+"""The paper's controllers; every one is designed on ``QubeServo2Params.ideal()``."""
+
+LEARNED = {
+    "ppo": "PPO",
+    "sac": "SAC",
+    "td3": "TD3",
+    "residual_sac": "SAC residual on EID-LQR",
+    "residual_td3": "TD3 residual on EID-LQR",
+    "residual_ppo": "PPO residual on EID-LQR",
+}
+"""The trained agents (``--models DIR``/<name>, as ``agents.train`` writes them); a residual's
+base EID-LQR is designed like the baselines, a pure agent has no design model (its
+``model_error`` margin is the top of the range)."""
+
+CONTROLLERS = {**BASELINES, **LEARNED}
+"""Controller keys and names."""
 
 _POLICIES: dict[str, type[Any]] = {"pd": PDPolicy, "lqr": LQRPolicy, "eid_lqr": EIDLQRPolicy}
 
@@ -393,8 +411,25 @@ class Verdict(NamedTuple):
     """Episodes that fell (model_error: over both directions)."""
 
 
-def _policy(controller: str, env: Any, design: QubeServo2Params, notes: list[str]) -> Any:
+@functools.lru_cache(maxsize=None)
+def _agent(models: str, name: str) -> tuple[Any, Any]:
+    from agents.models import load_agent
+
+    model, config, _ = load_agent(Path(models) / name)
+    return model, config
+
+
+def _policy(
+    controller: str, env: Any, design: QubeServo2Params, notes: list[str], models: str = "models"
+) -> Any:
     """The controller designed on ``design``; without the theorem checks if the model fails them."""
+    if controller in LEARNED:
+        from agents.control import AGENT_PERIOD, AgentPolicy
+
+        model, config = _agent(models, controller)
+        base = _policy(config.base, env, design, notes) if config.residual else None
+        voltage_limit = float(getattr(env, "unwrapped", env).config.params.voltage_limit)
+        return AgentPolicy(model, base, config.residual_scale, voltage_limit, AGENT_PERIOD)
     cls = _POLICIES[controller]
     try:
         return cls.from_env(env, params=design)
@@ -453,6 +488,7 @@ def _run(
     seeds: Sequence[int],
     duration: float,
     notes: list[str] | None = None,
+    models: str = "models",
 ) -> list[tuple[float | None, int]]:
     """One env, one block of ``len(seeds)`` sub-envs per (controller, design model):
     ``(mean ASE, falls)`` per block."""
@@ -463,7 +499,7 @@ def _run(
     )
     notes = [] if notes is None else notes
     policies = [
-        _Guarded(_policy(controller, env, design, notes), n) for controller, design in blocks
+        _Guarded(_policy(controller, env, design, notes, models), n) for controller, design in blocks
     ]
     controllers = [
         Controller(policy, slice(i * n, (i + 1) * n)) for i, policy in enumerate(policies)
@@ -489,13 +525,15 @@ def _check_controller(controller: str) -> None:
 def ideal_baseline(
     seeds: Sequence[int] = (0, 1, 2, 3, 4),
     duration: float = 20.0,
-    controllers: Sequence[str] = tuple(CONTROLLERS),
+    controllers: Sequence[str] = tuple(BASELINES),
+    models: str = "models",
 ) -> dict[str, tuple[float | None, int]]:
     """``(mean ASE, falls)`` of each controller on the ideal plant over ``seeds`` (one env)."""
     for controller in controllers:
         _check_controller(controller)
     runs = _run(
-        rip_gym.get_scenario("ideal"), _IDEAL, [(c, _IDEAL) for c in controllers], seeds, duration
+        rip_gym.get_scenario("ideal"), _IDEAL, [(c, _IDEAL) for c in controllers], seeds, duration,
+        models=models,
     )
     return dict(zip(controllers, runs, strict=True))
 
@@ -509,6 +547,7 @@ def holds(
     ase_factor: float = 2.0,
     ideal_ase: float | None = None,
     notes: list[str] | None = None,
+    models: str = "models",
 ) -> Verdict:
     """Does ``controller`` hold on the ideal plant plus ``effect`` at ``magnitude``?
 
@@ -525,13 +564,16 @@ def holds(
     _check_controller(controller)
     scenario, params, designs = effect_plant(effect, magnitude)
     if ideal_ase is None:
-        ideal_ase = ideal_baseline(seeds, duration, (controller,))[controller][0]
+        ideal_ase = ideal_baseline(seeds, duration, (controller,), models)[controller][0]
     if ideal_ase is None or not math.isfinite(ideal_ase) or ideal_ase <= 0:
         raise ValueError(
             f"ideal_ase: expected a mean ASE > 0 on the ideal plant, got {ideal_ase!r}"
         )
+    if controller in LEARNED and not _agent(models, controller)[1].residual:
+        designs = designs[:1]  # a model-free agent has no design model to be wrong
     runs = _run(
-        scenario, params, [(controller, design) for design in designs], seeds, duration, notes
+        scenario, params, [(controller, design) for design in designs], seeds, duration, notes,
+        models,
     )
     limit = ase_factor * ideal_ase
     good = all(
@@ -670,6 +712,7 @@ class SearchJob:
     ase_factor: float
     ideal_ase: float | None
     steps: int
+    models: str = "models"
 
 
 def run_search(job: SearchJob) -> dict[str, Any]:
@@ -688,6 +731,7 @@ def run_search(job: SearchJob) -> dict[str, Any]:
             job.ase_factor,
             job.ideal_ase,
             notes,
+            job.models,
         )
         records.append(
             {
@@ -782,8 +826,11 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
     names = list(effects)
     figure = Figure(figsize=(8, 0.55 * len(names) + 1.6), layout="constrained")
     axis = figure.subplots()
-    colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green"}
-    markers = {"pd": "o", "lqr": "s", "eid_lqr": "D"}
+    colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green", "ppo": "tab:red",
+               "sac": "tab:purple", "td3": "tab:brown", "residual_sac": "tab:pink",
+               "residual_td3": "tab:gray", "residual_ppo": "tab:olive"}
+    markers = {"pd": "o", "lqr": "s", "eid_lqr": "D", "ppo": "v", "sac": "^", "td3": "P",
+               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h"}
     offsets = np.linspace(-0.22, 0.22, len(controllers)) if len(controllers) > 1 else [0.0]
     for offset, controller in zip(offsets, controllers, strict=True):
         for y, name in enumerate(names):
@@ -874,8 +921,11 @@ class Args:
     on the ideal plant (> 1)"""
     effects: list[str] = field(default_factory=lambda: list(EFFECTS))
     """effects to bisect (names from the module docstring)"""
-    controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS))
-    """controllers: pd (case 1), lqr (case 2), eid_lqr (case 3)"""
+    controllers: list[str] = field(default_factory=lambda: list(BASELINES))
+    """controllers: pd (case 1), lqr (case 2), eid_lqr (case 3), and trained agents of --models
+    (ppo, sac, td3, residual_sac, residual_td3, residual_ppo)"""
+    models: str = "models"
+    """directory of the trained agents (agents.train's output directories, by name)"""
     steps: int = 10
     """bisection steps after the two ends of the range (>= 1)"""
     workers: int = 2
@@ -897,6 +947,11 @@ class Args:
             raise ValueError(
                 f"--controllers: expected distinct names from {list(CONTROLLERS)}, got {self.controllers}"
             )
+        for name in self.controllers:
+            if name in LEARNED and not (Path(self.models) / name / "model.zip").is_file():
+                raise ValueError(
+                    f"--controllers: {name} needs a trained model in {str(Path(self.models) / name)!r}"
+                )
         if self.steps < 1:
             raise ValueError(f"--steps: expected an integer >= 1, got {self.steps}")
         if self.workers < 1:
@@ -913,12 +968,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     controllers = tuple(args.controllers)
 
     # --- the yardstick: each controller on the ideal plant, same seeds (one env for all)
-    ideal = ideal_baseline(seeds, args.duration, controllers)
+    ideal = ideal_baseline(seeds, args.duration, controllers, args.models)
 
     # --- one bisection per (effect, controller), as independent jobs
     jobs = [
         SearchJob(
-            name, c, seeds, float(args.duration), float(args.ase_factor), ideal[c][0], args.steps
+            name, c, seeds, float(args.duration), float(args.ase_factor), ideal[c][0], args.steps,
+            args.models,
         )
         for name in args.effects
         for c in controllers

@@ -354,3 +354,78 @@ def test_train_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--algo", "sac", "--seed", "1000000", "--out", str(tmp_path)])
     assert "--seed" in capsys.readouterr().err
+
+
+# --- the comparison ------------------------------------------------------------------------------
+
+
+def test_compare_writes_the_documented_schema(trained: dict[str, Path], tmp_path: Path) -> None:
+    from experiments import compare
+
+    models = tmp_path / "models"
+    models.mkdir()
+    (models / "sac").symlink_to(trained["sac"], target_is_directory=True)
+    scenario = json.dumps({"base": "nominal", "name": "nominal_delayed", "actuation_delay": 2})
+    result = compare.main([
+        "--policies", "pd,sac", "--scenarios", scenario, "--episodes", "2", "--seed", "3",
+        "--out", str(tmp_path / "out"), "--models", str(models),
+    ])
+    data = json.loads((tmp_path / "out" / "compare.json").read_text())
+    assert data["rows"] == json.loads(json.dumps(result["rows"]))
+    assert {"rows", "config", "git"} <= set(data)
+    assert [(r["policy"], r["scenario"]) for r in data["rows"]] == [("pd", "nominal_delayed"), ("sac", "nominal_delayed")]
+    for row in data["rows"]:
+        assert {"policy", "scenario", "ase_mean", "ase_ci95", "fall_rate", "episodes"} <= set(row)
+        assert row["episodes"] == 2 and 0.0 <= row["fall_rate"] <= 1.0
+        assert row["falls"] == sum(row["fell"])
+        assert min(row["seeds"]) >= compare.EVALUATION_SEED_START
+    pd_row = data["rows"][0]
+    assert pd_row["fall_rate"] == 0.0 and pd_row["ase_mean"] > 0
+    text = (tmp_path / "out" / "compare.md").read_text()
+    assert "n = 2 episodes" in text and "PD (case 1)" in text and "nominal_delayed" in text
+    assert (tmp_path / "out" / "compare_bars.png").stat().st_size > 0
+    assert (tmp_path / "out" / "compare_trajectories.png").stat().st_size > 0
+    assert data["config"]["models"]["sac"]["seed"] == 3
+
+
+def test_compare_rejects_unknown_names_listing_the_known_ones(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from experiments import compare
+
+    with pytest.raises(SystemExit):
+        compare.main(["--policies", "pd,mpc", "--out", str(tmp_path)])
+    error = capsys.readouterr().err
+    assert "mpc" in error and all(name in error for name in compare.TASK_POLICIES["track"])
+    with pytest.raises(SystemExit):
+        compare.main(["--policies", "pd", "--scenarios", "nominal,windy", "--out", str(tmp_path)])
+    error = capsys.readouterr().err
+    assert "windy" in error and all(name in error for name in rip_gym.SCENARIOS)
+    with pytest.raises(SystemExit):
+        compare.main(["--policies", "sac", "--models", str(tmp_path / "none"), "--out", str(tmp_path)])
+    assert "needs a trained model" in capsys.readouterr().err
+    assert not (tmp_path / "compare.json").exists()
+
+
+def test_evaluation_seeds_never_meet_training_seeds() -> None:
+    from agents.train import MAX_TRAINING_SEED
+    from experiments.compare import evaluation_seeds
+
+    seeds = evaluation_seeds(0, 20) + evaluation_seeds(5, 20)
+    assert min(seeds) >= MAX_TRAINING_SEED and len(set(seeds)) == 40
+    with pytest.raises(ValueError, match="--episodes"):
+        evaluation_seeds(0, 10_001)
+
+
+def test_margins_take_learned_agents(tmp_path: Path) -> None:
+    """A learned agent is a row of experiments.margins; the untrained residual's verdicts are its
+    base EID-LQR's."""
+    from agents.models import save_agent
+    from experiments import margins
+
+    config = tiny("sac", residual=True)
+    model = build_model(config, make_vec_env(config), seed=0)
+    save_agent(model, tmp_path / "residual_sac", {"config": config.to_dict(), "seed": 0})
+    for magnitude in (0.3, 3.0):
+        base = margins.holds("deadband", magnitude, "eid_lqr", seeds=(0, 1), duration=3.0)
+        hybrid = margins.holds("deadband", magnitude, "residual_sac", seeds=(0, 1), duration=3.0,
+                               models=str(tmp_path))
+        assert hybrid == base
