@@ -20,7 +20,8 @@ Files are read with ``yaml.safe_load``: a tag that builds a Python object (``!!p
   (``env_wrapper``, ``callback``, ``vec_env_wrapper``) or are not supported here (``normalize``,
   ``frame_stack``) are refused with an error naming them;
 * this project's keys (:data:`RIP_GYM_KEYS`): ``residual_scale`` [V], ``base`` (the base
-  controller, :data:`agents.control.BASE_CONTROLLERS`), ``actor_warmup_steps``,
+  controller, :data:`agents.control.BASE_CONTROLLERS`), ``base_design`` (of ``eid_lqr_tuned``;
+  ``agents.train`` fills it in from ``models/eid_lqr_tuned/controller.json``), ``actor_warmup_steps``,
   ``residual_log_std_init``, ``reward_error_scale`` [rad^2], ``reward_action_penalty``,
   ``scenario`` (the training scenario);
 * everything else goes to the SB3 algorithm's constructor, checked against its signature.
@@ -56,6 +57,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 RIP_GYM_KEYS = {
     "residual_scale": "authority of the residual [V]",
     "base": "base controller of the residual",
+    "base_design": "design of an eid_lqr_tuned base (Q_diagonal, R, observer_poles)",
     "actor_warmup_steps": "steps during which only the critic learns",
     "residual_log_std_init": "initial log std of a residual SAC actor",
     "reward_error_scale": "error scale of the training reward [rad^2]",
@@ -211,7 +213,7 @@ class AgentConfig:
             if key in self.hyperparams:
                 raise ValueError(f"{self.source or 'hyperparams'}: key {key!r} refused: {reason}")
         if not self.residual:
-            residual_only = [k for k in ("residual_scale", "base", "actor_warmup_steps",
+            residual_only = [k for k in ("residual_scale", "base", "base_design", "actor_warmup_steps",
                                          "residual_log_std_init") if k in self.hyperparams]
             if residual_only:
                 raise ValueError(
@@ -267,6 +269,11 @@ class AgentConfig:
         if not self.residual:
             return None
         return str(self.hyperparams.get("base", "swingup_eid_lqr" if self.task == "swingup" else "eid_lqr"))
+
+    @property
+    def base_design(self) -> dict[str, Any] | None:
+        value = self.hyperparams.get("base_design")
+        return None if value is None else dict(value)
 
     @property
     def residual_scale(self) -> float | None:

@@ -63,22 +63,34 @@ INTERNAL_NAMES = ("x_hat_theta", "x_hat_alpha", "x_hat_omega", "x_hat_beta", "d_
 estimate [rad, rad, rad/s, rad/s], filtered EID estimate d_f / voltage limit, base command /
 voltage limit."""
 
-BASE_CONTROLLERS = ("pd", "lqr", "eid_lqr", "swingup_eid_lqr")
-"""Names :func:`make_base` builds: the paper's cases 1-3 on the env's nominal plant, and the
-energy swing-up with the EID-LQR catch (for ``RIPSwingUp``)."""
+BASE_CONTROLLERS = ("pd", "lqr", "eid_lqr", "eid_lqr_tuned", "swingup_eid_lqr")
+"""Names :func:`make_base` builds: the paper's cases 1-3 on the env's nominal plant, EID-LQR with
+a tuned design (``experiments.tune_eid_lqr``), and the energy swing-up with the EID-LQR catch
+(for ``RIPSwingUp``)."""
 
 
-def make_base(name: str, env: Any) -> Any:
+def make_base(name: str, env: Any, design: Any = None, params: Any = None) -> Any:
     """The baseline controller ``name`` (one of :data:`BASE_CONTROLLERS`) for ``env``.
 
-    Designed as the experiments design them: on the env's nominal parameters, at its period.
+    Designed as the experiments design them: on ``params`` (default: the env's nominal
+    parameters), at the env's period. ``eid_lqr_tuned`` needs ``design``, a mapping with
+    ``Q_diagonal`` (4 numbers), ``R`` [1/V^2] and ``observer_poles`` (4, [1/s]).
     """
     if name == "pd":
-        return PDPolicy.from_env(env)
+        return PDPolicy.from_env(env, params=params)
     if name == "lqr":
-        return LQRPolicy.from_env(env)
+        return LQRPolicy.from_env(env, params=params)
     if name == "eid_lqr":
-        return EIDLQRPolicy.from_env(env)
+        return EIDLQRPolicy.from_env(env, params=params)
+    if name == "eid_lqr_tuned":
+        try:
+            q, r, poles = design["Q_diagonal"], design["R"], design["observer_poles"]
+        except (TypeError, KeyError):
+            raise ValueError(
+                f"base_design: eid_lqr_tuned needs a mapping with Q_diagonal, R and observer_poles, got {design!r}"
+            ) from None
+        return EIDLQRPolicy.from_env(env, params=params, Q=np.diag(np.asarray(q, dtype=float)), R=float(r),
+                                     observer_poles=tuple(float(p) for p in poles))
     if name == "swingup_eid_lqr":
         return EnergySwingUpPolicy.from_env(env, catch="eid_lqr")
     raise ValueError(f"base: expected one of {list(BASE_CONTROLLERS)}, got {name!r}")

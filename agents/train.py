@@ -67,7 +67,24 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=True,
                         help="SB3's progress bar")
     parser.add_argument("--name", default=None, help="model name in the manifest (default: from algo and residual)")
+    parser.add_argument("--base", default=None, help="base controller of the residual (overrides the file)")
+    parser.add_argument("--tuned", default="models/eid_lqr_tuned/controller.json",
+                        help="design of an eid_lqr_tuned base (experiments.tune_eid_lqr's controller.json)")
     return parser
+
+
+def _tuned_design(path: str) -> dict[str, Any]:
+    import json
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        return dict(data["design"])
+    except OSError:
+        raise ValueError(
+            f"--tuned: the eid_lqr_tuned base needs {path!r}; make it with python -m experiments.tune_eid_lqr"
+        ) from None
+    except (ValueError, KeyError, TypeError):
+        raise ValueError(f"--tuned: {path!r} is not a controller.json of experiments.tune_eid_lqr") from None
 
 
 def _scenario_value(text: str | None) -> Any:
@@ -116,7 +133,11 @@ def train(
         model.tensorboard_log = str(out / "tensorboard")
     else:
         model = build_model(config, env, seed, tensorboard_log=str(out / "tensorboard"))
-    name = name or ("residual_" if config.residual else "") + config.algo + ("_swingup" if config.task == "swingup" else "")
+    name = name or (
+        ("residual_" if config.residual else "") + config.algo
+        + ("_tuned" if config.base == "eid_lqr_tuned" else "")
+        + ("_swingup" if config.task == "swingup" else "")
+    )
     info = {
         "name": name,
         "config": config.to_dict(),
@@ -170,6 +191,12 @@ def main(argv: Sequence[str] | None = None) -> Path:
             if not args.residual:
                 raise ValueError("--scale: only a residual agent (--residual) has a scale")
             overrides["residual_scale"] = args.scale
+        if args.base is not None:
+            if not args.residual:
+                raise ValueError("--base: only a residual agent (--residual) has a base controller")
+            overrides["base"] = args.base
+        if config.residual and overrides.get("base", config.base) == "eid_lqr_tuned" and "base_design" not in config.hyperparams:
+            overrides["base_design"] = _tuned_design(args.tuned)
         if overrides:
             config = AgentConfig(config.algo, config.task, config.residual,
                                  {**config.hyperparams, **overrides}, config.source + " + command line")

@@ -171,6 +171,7 @@ LEARNED = {
     "residual_sac": "SAC residual on EID-LQR",
     "residual_td3": "TD3 residual on EID-LQR",
     "residual_ppo": "PPO residual on EID-LQR",
+    "residual_sac_tuned": "SAC residual on tuned EID-LQR",
 }
 """The trained agents (``--models DIR``/<name>, as ``agents.train`` writes them); a residual's
 base EID-LQR is designed like the baselines, a pure agent has no design model (its
@@ -426,8 +427,13 @@ def _policy(
     if controller in LEARNED:
         from agents.control import AGENT_PERIOD, AgentPolicy
 
+        from agents.control import make_base
+
         model, config = _agent(models, controller)
-        base = _policy(config.base, env, design, notes) if config.residual else None
+        base = None
+        if config.residual:
+            base = (make_base(config.base, env, config.base_design, params=design)
+                    if config.base == "eid_lqr_tuned" else _policy(config.base, env, design, notes))
         voltage_limit = float(getattr(env, "unwrapped", env).config.params.voltage_limit)
         return AgentPolicy(model, base, config.residual_scale, voltage_limit, AGENT_PERIOD)
     cls = _POLICIES[controller]
@@ -828,9 +834,9 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
     axis = figure.subplots()
     colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green", "ppo": "tab:red",
                "sac": "tab:purple", "td3": "tab:brown", "residual_sac": "tab:pink",
-               "residual_td3": "tab:gray", "residual_ppo": "tab:olive"}
+               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan"}
     markers = {"pd": "o", "lqr": "s", "eid_lqr": "D", "ppo": "v", "sac": "^", "td3": "P",
-               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h"}
+               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p"}
     offsets = np.linspace(-0.22, 0.22, len(controllers)) if len(controllers) > 1 else [0.0]
     for offset, controller in zip(offsets, controllers, strict=True):
         for y, name in enumerate(names):

@@ -429,3 +429,15 @@ def test_margins_take_learned_agents(tmp_path: Path) -> None:
         hybrid = margins.holds("deadband", magnitude, "residual_sac", seeds=(0, 1), duration=3.0,
                                models=str(tmp_path))
         assert hybrid == base
+
+
+def test_tuned_base_is_eid_lqr_with_the_given_design() -> None:
+    env = gym.make(TRACK_ID)
+    design = {"Q_diagonal": [100.0, 10.0, 1.0, 10.0], "R": 0.5, "observer_poles": [-40.0, -50.0, -60.0, -70.0]}
+    base = make_base("eid_lqr_tuned", env, design)
+    expected = EIDLQRPolicy.from_env(env, Q=np.diag(design["Q_diagonal"]), R=0.5,
+                                     observer_poles=tuple(design["observer_poles"]))
+    np.testing.assert_array_equal(base.design.K, expected.design.K)
+    np.testing.assert_array_equal(base.design.L, expected.design.L)
+    with pytest.raises(ValueError, match="base_design"):
+        make_base("eid_lqr_tuned", env)

@@ -20,6 +20,7 @@ RIPTrack-v1-residual:
   policy: 'MlpPolicy'
   scenario: uncertain
   base: eid_lqr
+  reward_error_scale: 0.01
   residual_scale: 1.0
   actor_warmup_steps: 10000
   learning_rate: !!float 1e-3
