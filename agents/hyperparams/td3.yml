@@ -1,6 +1,6 @@
 # TD3 hyperparameters in rl-zoo3's format (read with yaml.safe_load; see agents/config.py).
 RIPTrack-v1:
-  n_timesteps: !!float 1.5e5
+  n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
   scenario: uncertain
   learning_rate: !!float 1e-3
