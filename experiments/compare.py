@@ -97,6 +97,7 @@ LEARNED = {
     "residual_td3": "TD3 residual on EID-LQR",
     "residual_ppo": "PPO residual on EID-LQR",
     "residual_sac_tuned": "SAC residual on tuned EID-LQR",
+    "residual_ppo_tuned": "PPO residual on tuned EID-LQR",
 }
 SWING_UP_MODEL_BASED = {"swingup_eid_lqr": "energy swing-up + EID-LQR"}
 SWING_UP_LEARNED = {

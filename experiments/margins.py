@@ -172,6 +172,7 @@ LEARNED = {
     "residual_td3": "TD3 residual on EID-LQR",
     "residual_ppo": "PPO residual on EID-LQR",
     "residual_sac_tuned": "SAC residual on tuned EID-LQR",
+    "residual_ppo_tuned": "PPO residual on tuned EID-LQR",
 }
 """The trained agents (``--models DIR``/<name>, as ``agents.train`` writes them); a residual's
 base EID-LQR is designed like the baselines, a pure agent has no design model (its
@@ -834,9 +835,9 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
     axis = figure.subplots()
     colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green", "ppo": "tab:red",
                "sac": "tab:purple", "td3": "tab:brown", "residual_sac": "tab:pink",
-               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan"}
+               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan", "residual_ppo_tuned": "gold"}
     markers = {"pd": "o", "lqr": "s", "eid_lqr": "D", "ppo": "v", "sac": "^", "td3": "P",
-               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p"}
+               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p", "residual_ppo_tuned": "d"}
     offsets = np.linspace(-0.22, 0.22, len(controllers)) if len(controllers) > 1 else [0.0]
     for offset, controller in zip(offsets, controllers, strict=True):
         for y, name in enumerate(names):

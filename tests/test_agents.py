@@ -441,3 +441,16 @@ def test_tuned_base_is_eid_lqr_with_the_given_design() -> None:
     np.testing.assert_array_equal(base.design.L, expected.design.L)
     with pytest.raises(ValueError, match="base_design"):
         make_base("eid_lqr_tuned", env)
+
+
+def test_catalog_lists_every_manifest(trained: dict[str, Path], tmp_path: Path) -> None:
+    from agents.catalog import main
+
+    for name in ("sac", "residual_sac"):
+        (tmp_path / name).mkdir()
+        for file in ("model.zip", "manifest.json"):
+            (tmp_path / name / file).write_bytes((trained[name] / file).read_bytes())
+    main([str(tmp_path)])
+    text = (tmp_path / "README.md").read_text()
+    assert "| `sac` | SAC, RIPTrack-v1 |" in text
+    assert "| `residual_sac` | SAC residual on eid_lqr (scale 1.0 V)" in text
