@@ -454,3 +454,16 @@ def test_catalog_lists_every_manifest(trained: dict[str, Path], tmp_path: Path) 
     text = (tmp_path / "README.md").read_text()
     assert "| `sac` | SAC, RIPTrack-v1 |" in text
     assert "| `residual_sac` | SAC residual on eid_lqr (scale 1.0 V)" in text
+
+
+def test_compare_swing_up_task(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from experiments import compare
+
+    result = compare.main(["--task", "swingup", "--policies", "swingup_eid_lqr", "--scenarios", "nominal",
+                           "--episodes", "2", "--out", str(tmp_path), "--no-figures"])
+    (row,) = result["rows"]
+    assert row["catch_rate"] == 1.0 and row["fall_rate"] == 0.0 and row["ase_mean"] > 0
+    assert result["config"]["env"] == "rip_gym/RIPSwingUp-v1"
+    with pytest.raises(SystemExit):
+        compare.main(["--task", "swingup", "--policies", "eid_lqr", "--out", str(tmp_path)])
+    assert "swingup_eid_lqr" in capsys.readouterr().err

@@ -15,12 +15,12 @@ RIPTrack-v1:
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
 RIPTrack-v1-residual:
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   scenario: uncertain
   base: eid_lqr
   reward_error_scale: 0.01
-  residual_scale: 1.0
+  residual_scale: 2.0  # python -m experiments.residual_scale --algo ppo (results/residual_scale_ppo): best of 1, 2, 4 V
   actor_warmup_steps: 20000
   n_envs: 8
   n_steps: 256

@@ -1,6 +1,6 @@
 # TD3 hyperparameters in rl-zoo3's format (read with yaml.safe_load; see agents/config.py).
 RIPTrack-v1:
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   scenario: uncertain
   learning_rate: !!float 1e-3
@@ -21,7 +21,7 @@ RIPTrack-v1-residual:
   scenario: uncertain
   base: eid_lqr
   reward_error_scale: 0.01
-  residual_scale: 1.0
+  residual_scale: 1.0  # the SAC sweep's best (python -m experiments.residual_scale)
   actor_warmup_steps: 10000
   learning_rate: !!float 1e-3
   buffer_size: 200000
