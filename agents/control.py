@@ -235,6 +235,8 @@ class AgentEnv(gym.Wrapper):
         self._gain = self.scale / voltage_limit
         size = 8 + (len(INTERNAL_NAMES) if base is not None else 0)
         inner = env.observation_space
+        if not isinstance(inner, spaces.Box):
+            raise ValueError(f"env: expected a Box observation space, got {inner!r}")
         low = np.full(size, -np.inf, np.float32)
         high = np.full(size, np.inf, np.float32)
         low[:8], high[:8] = inner.low, inner.high
@@ -350,7 +352,7 @@ class AgentPolicy:
             fresh = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
             memory[fresh] = 0.0
         base_memory = memory[:, : self._base_size] if self._base_size else None
-        if base_memory is not None and fresh.any():
+        if base_memory is not None and self.base is not None and fresh.any():
             base_memory[fresh] = self.base._initial_memory(batch[fresh])
         observations32 = batch.astype(np.float32)
         step = base_step(self.base, observations32, base_memory)

@@ -92,7 +92,7 @@ def make_agent_env(
 
     env = gym.make(_ENV_IDS[config.task], scenario=config.scenario if scenario is None else scenario,
                    **env_options)
-    base = make_base(config.base, env, config.base_design) if config.residual else None
+    base = make_base(str(config.base), env, config.base_design) if config.residual else None
     return AgentEnv(env, base=base, scale=config.residual_scale, period=AGENT_PERIOD,
                     reward=TrainingReward(**config.reward_options()))
 
@@ -352,7 +352,7 @@ def agent_policy(model: Any, config: AgentConfig, env: Any) -> AgentPolicy:
         raise ValueError(
             f"env: expected a rip_gym env at the physics rate (decimation=1), got decimation={unwrapped.config.decimation}"
         )
-    base = make_base(config.base, env, config.base_design) if config.residual else None
+    base = make_base(str(config.base), env, config.base_design) if config.residual else None
     return AgentPolicy(model, base, config.residual_scale, float(unwrapped.config.params.voltage_limit), AGENT_PERIOD)
 
 

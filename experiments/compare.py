@@ -235,8 +235,8 @@ def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any
             )
         model, config, _ = load_agent(directory)
         assert config is not None
-        policy = agent_policy(model, config, env)
-        return policy, policy.eid_column
+        agent = agent_policy(model, config, env)
+        return agent, agent.eid_column
     raise ValueError(f"--policies: expected names from {list(POLICIES)}, got {name!r}")
 
 
@@ -266,7 +266,7 @@ def evaluate(cell: Cell) -> dict[str, Any]:
     env.close()
     fell = [result.fell(i) or not result.caught[i] for i in range(cell.episodes)]
     held = [result.ase(i) for i in range(cell.episodes) if not fell[i]]
-    row = {
+    row: dict[str, Any] = {
         "policy": cell.policy,
         "scenario": scenario.name,
         "ase_mean": mean_or_none(held),

@@ -413,7 +413,7 @@ class Verdict(NamedTuple):
     """Episodes that fell (model_error: over both directions)."""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _agent(models: str, name: str) -> tuple[Any, Any]:
     from agents.models import load_agent
 
@@ -426,9 +426,7 @@ def _policy(
 ) -> Any:
     """The controller designed on ``design``; without the theorem checks if the model fails them."""
     if controller in LEARNED:
-        from agents.control import AGENT_PERIOD, AgentPolicy
-
-        from agents.control import make_base
+        from agents.control import AGENT_PERIOD, AgentPolicy, make_base
 
         model, config = _agent(models, controller)
         base = None

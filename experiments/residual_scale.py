@@ -115,10 +115,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "command": command_line("experiments.residual_scale", argv),
     }
     atomic_write_json(Path(args.out) / "residual_scale.json", result)
-    lines = [
+    title = (
         f"# Residual {args.algo.upper()} on EID-LQR: scale sweep ({args.timesteps} training steps each, "
         f"training seed {args.train_seed}; ASE on {args.scenario}, n = {args.episodes} episodes of "
-        f"evaluation seed {args.seed}, start state and plant parameters vary)",
+        f"evaluation seed {args.seed}, start state and plant parameters vary)"
+    )
+    lines = [
+        title,
         "",
         "| scale [V] | ASE ± 95 % CI | falls | training wall time [s] |",
         "|---|---|---|---|",
@@ -127,8 +130,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         ci = "" if r["ase_ci95"] is None else f" ± {format_number(r['ase_ci95'], 2)}"
         lines.append(f"| {r['scale']:g} | {format_number(r['ase_mean'])}{ci} | {r['falls']}/{r['episodes']} | {r['wall_time_s']:.0f} |")
     ci = "" if base["ase_ci95"] is None else f" ± {format_number(base['ase_ci95'], 2)}"
-    lines += ["", f"EID-LQR alone on the same episodes: {format_number(base['ase_mean'])}{ci} "
-              f"({base['falls']}/{base['episodes']} fell). Best scale: {best}.", ""]
+    summary = (
+        f"EID-LQR alone on the same episodes: {format_number(base['ase_mean'])}{ci} "
+        f"({base['falls']}/{base['episodes']} fell). Best scale: {best}."
+    )
+    lines += ["", summary, ""]
     text = "\n".join(lines)
     atomic_write_text(Path(args.out) / "residual_scale.md", text)
     print(text)

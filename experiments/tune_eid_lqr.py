@@ -54,7 +54,7 @@ BOUNDS = [(-1.0, 4.0)] * 4 + [(-2.0, 2.0), (math.log10(0.25), math.log10(4.0))]
 FORMAT = "rip-gym-controller/1"
 
 
-def decode(x: Sequence[float]) -> dict[str, Any]:
+def decode(x: Sequence[float] | np.ndarray) -> dict[str, Any]:
     """The design of a search point: ``{"Q_diagonal", "R", "observer_poles"}``."""
     values = np.asarray(x, dtype=np.float64)
     factor = 10.0 ** values[5]

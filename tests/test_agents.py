@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import rip_gym  # noqa: F401 - registers the envs
+import rip_gym
 from agents.config import AgentConfig, load_hyperparams, parse_policy_kwargs
 from agents.control import AgentEnv, AgentPolicy, TrainingReward, make_base
 from agents.models import (
@@ -105,7 +105,7 @@ def test_residual_env_observes_the_base_internals() -> None:
     env = AgentEnv(inner, base=base, scale=1.0)
     observation, _ = env.reset(seed=1)
     assert observation.shape == (14,) and env.observation_space.contains(observation)
-    base_action, memory = base.predict(observation[:8])
+    base_action, _ = base.predict(observation[:8])
     initial = base._initial_memory(observation[None, :8].astype(np.float64))[0]
     np.testing.assert_allclose(observation[8:12], initial[:4], rtol=1e-6)
     assert observation[12] == 0.0
@@ -206,7 +206,7 @@ def test_training_writes_a_model_that_loads_and_predicts_identically(trained: di
     assert (trained[name] / "tensorboard").is_dir()
     venv = gym.make_vec(TRACK_ID, num_envs=2, vectorization_mode="vector_entry_point")
     policy = agent_policy(model, config, venv)
-    command, memory = policy.predict(venv.reset(seed=[0, 1])[0])
+    command, _ = policy.predict(venv.reset(seed=[0, 1])[0])
     assert command.shape == (2, 1) and np.all(np.abs(command) <= 1)
 
 
