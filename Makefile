@@ -1,7 +1,8 @@
 # Two commands for a fresh machine with Python >= 3.10 and make:
 #   make demo   creates .venv, installs rip-gym, runs the paper's experiments (Table 2, Figs. 3-8),
 #               the swing-up benchmark, the margins study, the one-effect-at-a-time study of the
-#               v0 plant and the env demonstration, prints the tables
+#               v0 plant and the env demonstration, then compares the shipped agents (models/)
+#               with the paper's controllers; prints the tables
 #   make test   creates .venv, installs rip-gym with its test extras, runs the tests
 PYTHON ?= python3
 VENV ?= .venv
@@ -28,10 +29,12 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/python -m experiments.table2 --out $(OUT)/table2_after_catch --after-catch --duration 20
 	$(BIN)/python -m experiments.disturbance --out $(OUT)/disturbance
 	$(BIN)/python -m experiments.swingup --episodes 100 --out $(OUT)/swingup
-	$(BIN)/python -m experiments.margins --out $(OUT)/margins
+	$(BIN)/python -m experiments.margins --out $(OUT)/margins --controllers pd lqr eid_lqr eid_lqr_tuned residual_ppo_tuned
 	$(BIN)/python -m experiments.effects --out $(OUT)/effects_v0 --preset rip_gym_v0
 	$(BIN)/python examples/identify_demo.py --out $(OUT)/identify
 	$(BIN)/python examples/demo.py --out $(OUT)/envs
+	$(BIN)/python -m experiments.compare --task swingup --policies swingup_eid_lqr,sac_swingup --scenarios nominal,uncertain --out $(OUT)/compare_swingup --workers 2
+	$(BIN)/python -m experiments.compare --out $(OUT)/compare --workers 2
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

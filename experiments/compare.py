@@ -111,7 +111,10 @@ TASK_POLICIES = {
     "swingup": (*SWING_UP_MODEL_BASED, *SWING_UP_LEARNED),
 }
 
-DEFAULT_POLICIES = ("pd", "lqr", "eid_lqr", "eid_lqr_tuned", "ppo", "sac", "td3", "residual_sac", "residual_td3")
+DEFAULT_POLICIES = (
+    "pd", "lqr", "eid_lqr", "eid_lqr_tuned", "ppo", "sac", "td3", "residual_sac", "residual_td3",
+    "residual_ppo", "residual_ppo_tuned",
+)
 DEFAULT_SCENARIOS = ("ideal", "nominal", "uncertain", "impulse", "noisy", "stress", "ood")
 TUNED_CONTROLLER_FILE = "controller.json"
 TUNED_FORMAT = "rip-gym-controller/1"
@@ -370,7 +373,8 @@ class Args:
 
     policies: str = ""
     """comma-separated policy names; default: pd, lqr, eid_lqr, eid_lqr_tuned, ppo, sac, td3,
-    residual_sac, residual_td3 (--task swingup: swingup_eid_lqr, sac_swingup, residual_sac_swingup)"""
+    residual_sac, residual_td3, residual_ppo, residual_ppo_tuned (--task swingup: swingup_eid_lqr,
+    sac_swingup, residual_sac_swingup)"""
     task: str = "track"
     """track: RIPTrack-v1, 20 s from near upright; swingup: RIPSwingUp-v1, 30 s from hanging"""
     scenarios: str = ",".join(DEFAULT_SCENARIOS)

@@ -164,6 +164,10 @@ __all__ = [
 BASELINES = {"pd": "PD (case 1)", "lqr": "LQR, no EID (case 2)", "eid_lqr": "EID-LQR (case 3)"}
 """The paper's controllers; every one is designed on ``QubeServo2Params.ideal()``."""
 
+TUNED = {"eid_lqr_tuned": "EID-LQR, tuned Q, R, poles"}
+"""EID-LQR with the design of ``--models``/eid_lqr_tuned/controller.json
+(``experiments.tune_eid_lqr``), designed on ``QubeServo2Params.ideal()`` like the others."""
+
 LEARNED = {
     "ppo": "PPO",
     "sac": "SAC",
@@ -178,7 +182,7 @@ LEARNED = {
 base EID-LQR is designed like the baselines, a pure agent has no design model (its
 ``model_error`` margin is the top of the range)."""
 
-CONTROLLERS = {**BASELINES, **LEARNED}
+CONTROLLERS = {**BASELINES, **TUNED, **LEARNED}
 """Controller keys and names."""
 
 _POLICIES: dict[str, type[Any]] = {"pd": PDPolicy, "lqr": LQRPolicy, "eid_lqr": EIDLQRPolicy}
@@ -421,17 +425,32 @@ def _agent(models: str, name: str) -> tuple[Any, Any]:
     return model, config
 
 
+def _tuned_policy(env: Any, design: QubeServo2Params, tuned: dict[str, Any], notes: list[str]) -> Any:
+    """EID-LQR with a tuned Q, R and observer poles on the model ``design``."""
+    options = {"Q": np.diag(tuned["Q_diagonal"]), "R": float(tuned["R"]),
+               "observer_poles": tuple(tuned["observer_poles"])}
+    try:
+        return EIDLQRPolicy.from_env(env, params=design, **options)
+    except ValueError as error:
+        notes.append(f"eid_lqr_tuned: the design model fails the theorem checks ({error}); designed without them")
+    return EIDLQRPolicy.from_env(env, params=design, check_theorems=False, **options)
+
+
 def _policy(
     controller: str, env: Any, design: QubeServo2Params, notes: list[str], models: str = "models"
 ) -> Any:
     """The controller designed on ``design``; without the theorem checks if the model fails them."""
+    if controller == "eid_lqr_tuned":
+        from experiments.compare import load_tuned
+
+        return _tuned_policy(env, design, load_tuned(Path(models))["design"], notes)
     if controller in LEARNED:
-        from agents.control import AGENT_PERIOD, AgentPolicy, make_base
+        from agents.control import AGENT_PERIOD, AgentPolicy
 
         model, config = _agent(models, controller)
         base = None
         if config.residual:
-            base = (make_base(config.base, env, config.base_design, params=design)
+            base = (_tuned_policy(env, design, config.base_design, notes)
                     if config.base == "eid_lqr_tuned" else _policy(config.base, env, design, notes))
         voltage_limit = float(getattr(env, "unwrapped", env).config.params.voltage_limit)
         return AgentPolicy(model, base, config.residual_scale, voltage_limit, AGENT_PERIOD)
@@ -833,9 +852,11 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
     axis = figure.subplots()
     colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green", "ppo": "tab:red",
                "sac": "tab:purple", "td3": "tab:brown", "residual_sac": "tab:pink",
-               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan", "residual_ppo_tuned": "gold"}
+               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan", "residual_ppo_tuned": "gold",
+               "eid_lqr_tuned": "black"}
     markers = {"pd": "o", "lqr": "s", "eid_lqr": "D", "ppo": "v", "sac": "^", "td3": "P",
-               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p", "residual_ppo_tuned": "d"}
+               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p", "residual_ppo_tuned": "d",
+               "eid_lqr_tuned": "x"}
     offsets = np.linspace(-0.22, 0.22, len(controllers)) if len(controllers) > 1 else [0.0]
     for offset, controller in zip(offsets, controllers, strict=True):
         for y, name in enumerate(names):
@@ -953,6 +974,10 @@ class Args:
                 f"--controllers: expected distinct names from {list(CONTROLLERS)}, got {self.controllers}"
             )
         for name in self.controllers:
+            if name in TUNED and not (Path(self.models) / name / "controller.json").is_file():
+                raise ValueError(
+                    f"--controllers: {name} needs {str(Path(self.models) / name / 'controller.json')!r}"
+                )
             if name in LEARNED and not (Path(self.models) / name / "model.zip").is_file():
                 raise ValueError(
                     f"--controllers: {name} needs a trained model in {str(Path(self.models) / name)!r}"

@@ -429,6 +429,9 @@ def test_margins_take_learned_agents(tmp_path: Path) -> None:
         hybrid = margins.holds("deadband", magnitude, "residual_sac", seeds=(0, 1), duration=3.0,
                                models=str(tmp_path))
         assert hybrid == base
+    repository_models = str(Path(__file__).resolve().parents[1] / "models")
+    tuned = margins.holds("deadband", 0.3, "eid_lqr_tuned", seeds=(0, 1), duration=3.0, models=repository_models)
+    assert tuned.holds and tuned.falls == 0
 
 
 def test_tuned_base_is_eid_lqr_with_the_given_design() -> None:
