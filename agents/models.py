@@ -275,7 +275,7 @@ def _verified_manifest(zip_path: Path, what: str) -> dict[str, Any]:
         raise UntrustedFileError(
             f"{what}: {str(zip_path)!r} has no manifest of rip-gym ({manifest_path.name} with format "
             f"{expected!r}); a model this project did not write may carry pickled code. Load it "
-            "only if you trust its source: load_agent(..., trust=True) or --trust"
+            "only if you trust its source: load_agent(..., trust=True, algo=...)"
         )
     digest = sha256(zip_path)
     if manifest.get("sha256") != digest:

@@ -470,3 +470,14 @@ def test_compare_swing_up_task(tmp_path: Path, capsys: pytest.CaptureFixture[str
     with pytest.raises(SystemExit):
         compare.main(["--task", "swingup", "--policies", "eid_lqr", "--out", str(tmp_path)])
     assert "swingup_eid_lqr" in capsys.readouterr().err
+
+
+def test_trust_flag_loads_a_foreign_zip(trained: dict[str, Path], tmp_path: Path) -> None:
+    foreign = tmp_path / "model.zip"
+    foreign.write_bytes((trained["sac"] / "model.zip").read_bytes())
+    with pytest.raises(UntrustedFileError):
+        load_agent(foreign)
+    with pytest.raises(ValueError, match="algo"):
+        load_agent(foreign, trust=True)
+    model, config, manifest = load_agent(foreign, trust=True, algo="sac")
+    assert config is None and manifest is None and model.observation_space.shape == (8,)

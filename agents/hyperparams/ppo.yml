@@ -1,6 +1,6 @@
 # PPO hyperparameters in rl-zoo3's format (read with yaml.safe_load; see agents/config.py).
 RIPTrack-v1:
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   scenario: uncertain
   n_envs: 8

@@ -2,7 +2,7 @@
 # The agent acts at 100 Hz on the 1 kHz plant (agents/control.py). Budgets fit the 2-core
 # machine: about 30 minutes of training per agent (the manifests in models/ record the wall time).
 RIPTrack-v1:
-  n_timesteps: !!float 1.5e5
+  n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   scenario: uncertain
   learning_rate: !!float 3e-4
@@ -37,7 +37,7 @@ RIPTrack-v1-residual:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 RIPSwingUp-v1:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
   scenario: uncertain
   reward_error_scale: 2.0

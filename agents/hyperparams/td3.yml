@@ -1,6 +1,6 @@
 # TD3 hyperparameters in rl-zoo3's format (read with yaml.safe_load; see agents/config.py).
 RIPTrack-v1:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
   scenario: uncertain
   learning_rate: !!float 1e-3
@@ -16,7 +16,7 @@ RIPTrack-v1:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 RIPTrack-v1-residual:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
   scenario: uncertain
   base: eid_lqr
