@@ -481,3 +481,14 @@ def test_trust_flag_loads_a_foreign_zip(trained: dict[str, Path], tmp_path: Path
         load_agent(foreign, trust=True)
     model, config, manifest = load_agent(foreign, trust=True, algo="sac")
     assert config is None and manifest is None and model.observation_space.shape == (8,)
+
+
+def test_learning_curve_scores_checkpoints(trained: dict[str, Path], tmp_path: Path) -> None:
+    from experiments import learning_curve
+
+    result = learning_curve.main(["--run", str(trained["residual_sac"]), "--out", str(tmp_path), "--episodes", "2",
+                                  "--every", "1", "--reference", "eid_lqr"])
+    assert [p["timesteps"] for p in result["points"]] == [100, 200]
+    assert all(p["wall_time_s"] > 0 and p["ase_mean"] > 0 for p in result["points"])
+    assert set(result["references"]) == {"eid_lqr"}
+    assert (tmp_path / "learning_curve.png").stat().st_size > 0
