@@ -18,6 +18,14 @@ from rip_gym._atomic import atomic_write
 __all__ = ["catalog", "main"]
 
 
+def _command(command: list[str]) -> str:
+    """The command as typed: ``python -m package.module ...`` for a script path in sys.argv[0]."""
+    first = Path(command[0]) if command else Path()
+    if first.suffix == ".py" and first.parent.name in ("experiments", "agents"):
+        command = ["python", "-m", f"{first.parent.name}.{first.stem}", *command[1:]]
+    return shlex.join(command)
+
+
 def _row(name: str, data: dict[str, Any]) -> str:
     if data.get("format") == "rip-gym-controller/1":
         training = data["training"]
@@ -25,7 +33,7 @@ def _row(name: str, data: dict[str, Any]) -> str:
         budget = f"{data['search']['evaluations']} x {training['episodes']} episodes"
         objective = f"mean ASE {training['ase_mean']:.4g} on its {training['episodes']} training episodes"
         return (f"| `{name}` | {what} | {training['scenario']} | {budget} | {data['wall_time_s']:.0f} | "
-                f"{data['search']['seed']} | `{data['git']}` | {objective} | `{shlex.join(data['command'])}` |")
+                f"{data['search']['seed']} | `{data['git']}` | {objective} | `{_command(data['command'])}` |")
     config = data["config"]
     hyper = config["hyperparams"]
     what = config["algo"].upper() + (f" residual on {hyper.get('base', 'eid_lqr')} (scale {hyper.get('residual_scale')} V)"
@@ -33,7 +41,7 @@ def _row(name: str, data: dict[str, Any]) -> str:
     task = "RIPSwingUp-v1" if config["task"] == "swingup" else "RIPTrack-v1"
     return (f"| `{name}` | {what}, {task} | {hyper.get('scenario', 'uncertain')} | {data['timesteps']} steps | "
             f"{data['wall_time_s']:.0f} | {data['seed']} | `{data['git']}` | sha256 `{data['sha256'][:12]}` | "
-            f"`{shlex.join(data['command'])}` |")
+            f"`{_command(data['command'])}` |")
 
 
 def catalog(directory: str | Path = "models") -> str:

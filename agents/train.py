@@ -68,9 +68,26 @@ def _parser() -> argparse.ArgumentParser:
                         help="SB3's progress bar")
     parser.add_argument("--name", default=None, help="model name in the manifest (default: from algo and residual)")
     parser.add_argument("--base", default=None, help="base controller of the residual (overrides the file)")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help="override hyperparameters of the file (values read as YAML, e.g. reward_error_scale=0.001)")
     parser.add_argument("--tuned", default="models/eid_lqr_tuned/controller.json",
                         help="design of an eid_lqr_tuned base (experiments.tune_eid_lqr's controller.json)")
     return parser
+
+
+def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    import yaml
+
+    overrides = {}
+    for item in items:
+        key, separator, text = item.partition("=")
+        if not separator or not key:
+            raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
+        try:
+            overrides[key] = yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            raise ValueError(f"--set: {item!r}: the value is not valid YAML ({error})") from None
+    return overrides
 
 
 def _tuned_design(path: str) -> dict[str, Any]:
@@ -182,7 +199,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
     args = parser.parse_args(argv)
     try:
         config = load_hyperparams(args.algo, args.task, args.residual, args.hyperparams)
-        overrides: dict[str, Any] = {}
+        overrides: dict[str, Any] = _parse_overrides(args.overrides)
         if args.scenario is not None:
             overrides["scenario"] = _scenario_value(args.scenario)
         if args.timesteps is not None:
