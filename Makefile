@@ -29,7 +29,7 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/python -m experiments.table2 --out $(OUT)/table2_after_catch --after-catch --duration 20
 	$(BIN)/python -m experiments.disturbance --out $(OUT)/disturbance
 	$(BIN)/python -m experiments.swingup --episodes 100 --out $(OUT)/swingup
-	$(BIN)/python -m experiments.margins --out $(OUT)/margins --controllers pd lqr eid_lqr eid_lqr_tuned residual_ppo_tuned
+	$(BIN)/python -m experiments.margins --out $(OUT)/margins --controllers pd lqr eid_lqr eid_lqr_tuned residual_ppo
 	$(BIN)/python -m experiments.effects --out $(OUT)/effects_v0 --preset rip_gym_v0
 	$(BIN)/python examples/identify_demo.py --out $(OUT)/identify
 	$(BIN)/python examples/demo.py --out $(OUT)/envs
