@@ -324,20 +324,23 @@ def bars_figure(rows: Sequence[dict[str, Any]], policies: Sequence[str], scenari
     index = {(r["policy"], r["scenario"]): r for r in rows}
     figure, axes = plt.subplots(figsize=(max(8, 1.4 * len(scenarios)), 4.5))
     width = 0.8 / len(policies)
+    colours = plt.get_cmap("tab20").colors
+    bottom = axes.get_xaxis_transform()  # x in data, y in axes coordinates
     for k, policy in enumerate(policies):
         x = np.arange(len(scenarios)) + (k - (len(policies) - 1) / 2) * width
         means = [index[(policy, s)]["ase_mean"] or np.nan for s in scenarios]
         errors = [index[(policy, s)]["ase_ci95"] or 0.0 for s in scenarios]
-        axes.bar(x, means, width, yerr=errors, capsize=2, label=POLICIES[policy],
+        axes.bar(x, means, width, yerr=errors, capsize=2, label=POLICIES[policy], color=colours[k % len(colours)],
                  hatch="//" if policy in LEARNED or policy in SWING_UP_LEARNED else None)
         for xi, s in zip(x, scenarios):
-            if index[(policy, s)]["falls"]:
-                axes.text(xi, axes.get_ylim()[0], f"{index[(policy, s)]['falls']}↓", ha="center",
-                          va="bottom", fontsize=6, color="red")
+            falls = index[(policy, s)]["falls"]
+            if falls:
+                axes.text(xi, 0.01, f"{falls}", transform=bottom, ha="center", va="bottom", fontsize=8, fontweight="bold",
+                          color="red", rotation=90)
     axes.set_xticks(np.arange(len(scenarios)), scenarios)
     axes.set_yscale("log")
     axes.set_ylabel("ASE (eq. 41) [rad²], episodes that held")
-    axes.set_title("ASE ± 95 % CI; red: episodes that fell")
+    axes.set_title("ASE ± 95 % CI over the episodes that held; red numbers: episodes that fell")
     axes.legend(fontsize=7, ncol=2)
     figure.tight_layout()
     return figure
