@@ -27,7 +27,8 @@ The learned agents are read from ``--models`` (default ``models/``, the shipped 
 ``manifest.json``), ``eid_lqr_tuned`` from ``models/eid_lqr_tuned/controller.json``
 (``python -m experiments.tune_eid_lqr``). Writes ``DIR/compare.json`` (rows, config, git),
 ``DIR/compare.md``, ``DIR/compare_bars.png`` and ``DIR/compare_trajectories.png`` (the best learned
-and the best model-based policy on the first evaluation episode of ``--trace-scenario``).
+and the best model-based policy on the first evaluation episode of ``--trace-scenario``; best:
+the fewest falls over all compared scenarios, then the lowest mean ASE).
 """
 
 from __future__ import annotations
