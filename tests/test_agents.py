@@ -492,3 +492,20 @@ def test_learning_curve_scores_checkpoints(trained: dict[str, Path], tmp_path: P
     assert all(p["wall_time_s"] > 0 and p["ase_mean"] > 0 for p in result["points"])
     assert set(result["references"]) == {"eid_lqr"}
     assert (tmp_path / "learning_curve.png").stat().st_size > 0
+
+
+def test_eid_cancels_a_constant_residual() -> None:
+    """EID-LQR estimates a residual the base does not know of as an input disturbance and rejects
+    it: a constant +1 V residual leaves the arm's mean tracking error within 0.01 rad (its
+    steady-state effect without the EID would be a tilt of the whole loop)."""
+    means = {}
+    for action in (0.0, 0.5):
+        inner = gym.make(TRACK_ID, scenario="nominal")
+        env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=2.0)
+        env.reset(seed=3)
+        errors = []
+        for _ in range(1000):
+            *_, info = env.step(np.array([action], np.float32))
+            errors.append(info["tracking_error"][0])
+        means[action] = float(np.mean(errors[300:]))
+    assert abs(means[0.5] - means[0.0]) < 0.01
