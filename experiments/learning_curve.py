@@ -1,6 +1,6 @@
 """ASE of an agent's checkpoints against training time: when did it reach its target?
 
-``python -m experiments.learning_curve models/residual_ppo_tuned --scenario uncertain --out DIR``
+``python -m experiments.learning_curve --run models/residual_ppo_tuned --scenario uncertain --out DIR``
 
 Scores every ``--every``-th checkpoint of a training run (``DIR/checkpoints/step_<N>.zip``, as
 ``agents.train`` writes them, each with the wall time since the start of training in its
