@@ -145,6 +145,16 @@ def base_step(base: Any | None, observation: np.ndarray, memory: np.ndarray | No
     return BaseStep(action[:, 0], memory, internals)
 
 
+def _check_scale(scale: Any) -> None:
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale: expected a voltage > 0 V, got {scale!r}")
+
+
+def _check_period(period: Any) -> None:
+    if isinstance(period, bool) or not isinstance(period, int) or period < 1:
+        raise ValueError(f"period: expected an integer >= 1, got {period!r}")
+
+
 def _combine(base_action: np.ndarray, agent_action: np.ndarray, gain: float) -> np.ndarray:
     """Normalized command of base + residual, clipped; ``gain`` = scale / voltage limit."""
     return np.clip(base_action.astype(np.float64) + gain * agent_action.astype(np.float64), -1.0, 1.0)
@@ -219,15 +229,13 @@ class AgentEnv(gym.Wrapper):
                 f"env: expected a rip_gym env stepping at the physics rate (decimation=1), got "
                 f"decimation={config.decimation}"
             )
-        if isinstance(period, bool) or not isinstance(period, int) or period < 1:
-            raise ValueError(f"period: expected an integer >= 1, got {period!r}")
+        _check_period(period)
         voltage_limit = float(config.params.voltage_limit)
         if base is None:
             scale = voltage_limit if scale is None else scale
         elif scale is None:
             raise ValueError("scale: a residual agent needs its authority in volts, got None")
-        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-            raise ValueError(f"scale: expected a voltage > 0 V, got {scale!r}")
+        _check_scale(scale)
         self.base = base
         self.scale = float(scale)
         self.period = period
@@ -311,10 +319,8 @@ class AgentPolicy:
         if not (isinstance(voltage_limit, (int, float)) and math.isfinite(voltage_limit) and voltage_limit > 0):
             raise ValueError(f"voltage_limit: expected a limit > 0 V, got {voltage_limit!r}")
         scale = float(voltage_limit) if scale is None else scale
-        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-            raise ValueError(f"scale: expected a voltage > 0 V, got {scale!r}")
-        if isinstance(period, bool) or not isinstance(period, int) or period < 1:
-            raise ValueError(f"period: expected an integer >= 1, got {period!r}")
+        _check_scale(scale)
+        _check_period(period)
         self.agent = agent
         self.base = base
         self.scale = float(scale)

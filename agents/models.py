@@ -25,7 +25,7 @@ import json
 import os
 import time
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -445,7 +445,3 @@ class AtomicCheckpoint(_callback_base()):  # type: ignore[misc]
             self._next += self.every
         return True
 
-
-def seeds_of(manifests: Sequence[Mapping[str, Any]]) -> list[int]:
-    """The training seeds recorded in manifests."""
-    return [int(m["seed"]) for m in manifests if "seed" in m]

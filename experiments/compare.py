@@ -46,6 +46,7 @@ import numpy as np
 import rip_gym
 from experiments.common import (
     Controller,
+    Rollout,
     atomic_save_figure,
     atomic_write_json,
     atomic_write_text,
@@ -71,6 +72,7 @@ __all__ = [
     "main",
     "make_policy",
     "parse_scenarios",
+    "score",
 ]
 
 ENV_ID = "rip_gym/RIPTrack-v1"
@@ -257,6 +259,25 @@ class Cell:
     task: str = "track"
 
 
+def score(result: Rollout) -> dict[str, Any]:
+    """The metrics of a row from a roll-out, one episode per sub-env (module docstring): ASE mean
+    and CI over the episodes that held, fall rate (an episode that never caught counts as
+    fallen), catch rate, and per episode the ASE and whether it fell."""
+    episodes = len(result.caught)
+    fell = [result.fell(i) or not result.caught[i] for i in range(episodes)]
+    held = [result.ase(i) for i in range(episodes) if not fell[i]]
+    return {
+        "ase_mean": mean_or_none(held),
+        "ase_ci95": ci95_halfwidth(held),
+        "fall_rate": float(np.mean(fell)),
+        "episodes": episodes,
+        "falls": int(np.sum(fell)),
+        "catch_rate": float(np.mean(result.caught)),
+        "ase_episodes": [result.ase(i) for i in range(episodes)],
+        "fell": fell,
+    }
+
+
 def evaluate(cell: Cell) -> dict[str, Any]:
     """Run the cell's episodes as one batch; its row (and the first episode's trace)."""
     scenario = rip_gym.Scenario.from_dict(cell.scenario)
@@ -268,21 +289,7 @@ def evaluate(cell: Cell) -> dict[str, Any]:
     result = rollout(env, [Controller(policy, slice(0, cell.episodes), eid_column)], seeds,
                      steps, record_rows=[0] if cell.record else [])
     env.close()
-    fell = [result.fell(i) or not result.caught[i] for i in range(cell.episodes)]
-    held = [result.ase(i) for i in range(cell.episodes) if not fell[i]]
-    row: dict[str, Any] = {
-        "policy": cell.policy,
-        "scenario": scenario.name,
-        "ase_mean": mean_or_none(held),
-        "ase_ci95": ci95_halfwidth(held),
-        "fall_rate": float(np.mean(fell)),
-        "episodes": cell.episodes,
-        "falls": int(np.sum(fell)),
-        "catch_rate": float(np.mean(result.caught)),
-        "ase_episodes": [result.ase(i) for i in range(cell.episodes)],
-        "fell": fell,
-        "seeds": seeds,
-    }
+    row: dict[str, Any] = {"policy": cell.policy, "scenario": scenario.name, **score(result), "seeds": seeds}
     if cell.record:
         row["trace"] = {key: value.tolist() for key, value in result.trace(0).items()}
     return row
@@ -325,7 +332,7 @@ def bars_figure(rows: Sequence[dict[str, Any]], policies: Sequence[str], scenari
     index = {(r["policy"], r["scenario"]): r for r in rows}
     figure, axes = plt.subplots(figsize=(max(8, 1.4 * len(scenarios)), 4.5))
     width = 0.8 / len(policies)
-    colours = plt.get_cmap("tab20").colors
+    colours = [plt.get_cmap("tab20")(i) for i in range(20)]
     bottom = axes.get_xaxis_transform()  # x in data, y in axes coordinates
     for k, policy in enumerate(policies):
         x = np.arange(len(scenarios)) + (k - (len(policies) - 1) / 2) * width

@@ -26,13 +26,12 @@ from experiments.common import (
     Controller,
     atomic_save_figure,
     atomic_write_json,
-    ci95_halfwidth,
     command_line,
     git_revision,
     parse_args,
     rollout,
 )
-from experiments.compare import EPISODE_STEPS, ENV_ID, Cell, evaluate, evaluation_seeds
+from experiments.compare import ENV_ID, EPISODE_STEPS, Cell, evaluate, evaluation_seeds, score
 
 __all__ = ["main"]
 
@@ -90,20 +89,19 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         assert config is not None and manifest is not None
         policy = agent_policy(model, config, env)
         result = rollout(env, [Controller(policy, slice(0, args.episodes))], seeds, EPISODE_STEPS)
-        fell = [result.fell(i) for i in range(args.episodes)]
-        ases = [result.ase(i) for i in range(args.episodes) if not fell[i]]
+        metrics = score(result)
         points.append({
             "timesteps": int(manifest["num_timesteps"]),
             "wall_time_s": manifest.get("wall_time_s"),
-            "ase_mean": float(np.mean(ases)) if ases else None,
-            "ase_ci95": ci95_halfwidth(ases),
-            "falls": int(sum(fell)),
+            "ase_mean": metrics["ase_mean"],
+            "ase_ci95": metrics["ase_ci95"],
+            "falls": metrics["falls"],
         })
         print(f"{path.name}: {points[-1]}", flush=True)
     references = {name: evaluate(Cell(name, scenario.to_dict(), args.episodes, args.seed, args.models))
                   for name in args.reference}
     manifest_path = run / "manifest.json"
-    result_data = {
+    result_data: dict[str, Any] = {
         "run": str(run),
         "name": json.loads(manifest_path.read_text())["name"] if manifest_path.is_file() else run.name,
         "points": points,

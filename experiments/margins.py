@@ -143,6 +143,7 @@ from experiments.common import (
     parse_args,
     rollout,
 )
+from experiments.compare import LEARNED, MODEL_BASED, load_tuned
 from experiments.table2 import CONTROL_PERIOD, make_env, validate_duration, validate_seeds
 from rip_gym.params import QubeServo2Params
 
@@ -161,26 +162,16 @@ __all__ = [
     "main",
 ]
 
-BASELINES = {"pd": "PD (case 1)", "lqr": "LQR, no EID (case 2)", "eid_lqr": "EID-LQR (case 3)"}
+BASELINES = {name: MODEL_BASED[name] for name in ("pd", "lqr", "eid_lqr")}
 """The paper's controllers; every one is designed on ``QubeServo2Params.ideal()``."""
 
-TUNED = {"eid_lqr_tuned": "EID-LQR, tuned Q, R, poles"}
+TUNED = {"eid_lqr_tuned": MODEL_BASED["eid_lqr_tuned"]}
 """EID-LQR with the design of ``--models``/eid_lqr_tuned/controller.json
 (``experiments.tune_eid_lqr``), designed on ``QubeServo2Params.ideal()`` like the others."""
 
-LEARNED = {
-    "ppo": "PPO",
-    "sac": "SAC",
-    "td3": "TD3",
-    "residual_sac": "SAC residual on EID-LQR",
-    "residual_td3": "TD3 residual on EID-LQR",
-    "residual_ppo": "PPO residual on EID-LQR",
-    "residual_sac_tuned": "SAC residual on tuned EID-LQR",
-    "residual_ppo_tuned": "PPO residual on tuned EID-LQR",
-}
-"""The trained agents (``--models DIR``/<name>, as ``agents.train`` writes them); a residual's
-base EID-LQR is designed like the baselines, a pure agent has no design model (its
-``model_error`` margin is the top of the range)."""
+# LEARNED (experiments.compare's): the trained agents, read from --models DIR/<name> as
+# agents.train writes them. A residual's base EID-LQR is designed like the baselines; a pure agent
+# has no design model, so its model_error margin is the top of the range.
 
 CONTROLLERS = {**BASELINES, **TUNED, **LEARNED}
 """Controller keys and names."""
@@ -441,8 +432,6 @@ def _policy(
 ) -> Any:
     """The controller designed on ``design``; without the theorem checks if the model fails them."""
     if controller == "eid_lqr_tuned":
-        from experiments.compare import load_tuned
-
         return _tuned_policy(env, design, load_tuned(Path(models))["design"], notes)
     if controller in LEARNED:
         from agents.control import AGENT_PERIOD, AgentPolicy

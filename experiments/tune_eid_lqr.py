@@ -44,6 +44,7 @@ from experiments.common import (
     parse_args,
     rollout,
 )
+from experiments.compare import score
 
 __all__ = ["BOUNDS", "decode", "main", "objective"]
 
@@ -96,10 +97,8 @@ class Evaluator:
             result = rollout(self.env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS)
         except ValueError as error:  # the controller's memory diverged: the loop is unstable
             return {"objective": 2.0, "diverged": str(error)[:200]}
-        falls = [result.fell(i) for i in range(n)]
-        ases = [result.ase(i) for i in range(n)]
-        fall_rate = float(np.mean(falls))
-        mean_ase = float(np.mean([a for a in ases if a is not None])) if any(a is not None for a in ases) else None
+        metrics = score(result)
+        fall_rate, mean_ase = metrics["fall_rate"], metrics["ase_mean"]
         objective = 1.0 + fall_rate if fall_rate > 0 or mean_ase is None else mean_ase
         return {"objective": objective, "ase_mean": mean_ase, "fall_rate": fall_rate}
 
