@@ -21,7 +21,8 @@ Files are read with ``yaml.safe_load``: a tag that builds a Python object (``!!p
   ``frame_stack``) are refused with an error naming them;
 * this project's keys (:data:`RIP_GYM_KEYS`): ``residual_scale`` [V], ``base`` (the base
   controller, :data:`agents.control.BASE_CONTROLLERS`), ``base_design`` (of ``eid_lqr_tuned``;
-  ``agents.train`` fills it in from ``models/eid_lqr_tuned/controller.json``), ``actor_warmup_steps``,
+  ``agents.train`` fills it in from ``models/eid_lqr_tuned/controller.json``), ``informed_base``
+  (the base's observer and EID take the residual as a known input), ``actor_warmup_steps``,
   ``residual_log_std_init``, ``reward_error_scale`` [rad^2], ``reward_action_penalty``,
   ``scenario`` (the training scenario);
 * everything else goes to the SB3 algorithm's constructor, checked against its signature.
@@ -58,6 +59,7 @@ RIP_GYM_KEYS = {
     "residual_scale": "authority of the residual [V]",
     "base": "base controller of the residual",
     "base_design": "design of an eid_lqr_tuned base (Q_diagonal, R, observer_poles)",
+    "informed_base": "the base controller takes the residual as a known input (bool)",
     "actor_warmup_steps": "steps during which only the critic learns",
     "residual_log_std_init": "initial log std of a residual SAC actor",
     "reward_error_scale": "error scale of the training reward [rad^2]",
@@ -213,8 +215,8 @@ class AgentConfig:
             if key in self.hyperparams:
                 raise ValueError(f"{self.source or 'hyperparams'}: key {key!r} refused: {reason}")
         if not self.residual:
-            residual_only = [k for k in ("residual_scale", "base", "base_design", "actor_warmup_steps",
-                                         "residual_log_std_init") if k in self.hyperparams]
+            residual_only = [k for k in ("residual_scale", "base", "base_design", "informed_base",
+                                         "actor_warmup_steps", "residual_log_std_init") if k in self.hyperparams]
             if residual_only:
                 raise ValueError(
                     f"{self.source or 'hyperparams'}: key(s) {residual_only} apply only to a residual agent"
@@ -229,6 +231,7 @@ class AgentConfig:
             )
         self.algorithm_kwargs()  # validate the values now
         self.residual_scale  # noqa: B018 - validates
+        self.informed_base  # noqa: B018 - validates
 
     def _algorithm_parameters(self) -> list[str]:
         signature = inspect.signature(algorithm_class(self.algo).__init__)
@@ -283,6 +286,13 @@ class AgentConfig:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise ValueError(f"residual_scale: expected a voltage > 0 V, got {value!r}")
         return float(value)
+
+    @property
+    def informed_base(self) -> bool:
+        value = self.hyperparams.get("informed_base", False)
+        if not isinstance(value, bool):
+            raise ValueError(f"informed_base: expected true or false, got {value!r}")
+        return value
 
     @property
     def actor_warmup_steps(self) -> int:

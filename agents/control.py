@@ -125,11 +125,18 @@ def _internal_scale(policy: Any) -> np.ndarray:
     return np.array([1.0, 1.0, 1.0, 1.0, 1.0 / policy.voltage_limit])
 
 
-def base_step(base: Any | None, observation: np.ndarray, memory: np.ndarray | None) -> BaseStep:
+def base_step(
+    base: Any | None,
+    observation: np.ndarray,
+    memory: np.ndarray | None,
+    known_input: np.ndarray | None = None,
+) -> BaseStep:
     """Run the base controller one physics step on a batch ``(N, 8)``.
 
-    ``memory`` None starts every row afresh (the base's own initial memory). With ``base`` None
-    the command is 0 and the internals are zero.
+    ``memory`` None starts every row afresh (the base's own initial memory); ``memory`` itself is
+    not modified. ``known_input`` (N,) [V] is added to the base's command as an input its
+    observer and EID know of (the ``known_input`` of the baselines' ``predict``); the returned
+    action then includes it. With ``base`` None the command is 0 and the internals are zero.
     """
     n = observation.shape[0]
     if base is None:
@@ -140,7 +147,7 @@ def base_step(base: Any | None, observation: np.ndarray, memory: np.ndarray | No
     internals = np.empty((n, len(INTERNAL_NAMES)), np.float32)
     with np.errstate(over="ignore"):  # a diverged observer: inf, as its memory
         internals[:, :5] = _internals_before(base, batch, memory)
-    action, memory = base.predict(batch, memory)
+    action, memory = base.predict(batch, memory, known_input=known_input)
     internals[:, 5] = action[:, 0]
     return BaseStep(action[:, 0], memory, internals)
 
@@ -153,6 +160,13 @@ def _check_scale(scale: Any) -> None:
 def _check_period(period: Any) -> None:
     if isinstance(period, bool) or not isinstance(period, int) or period < 1:
         raise ValueError(f"period: expected an integer >= 1, got {period!r}")
+
+
+def _check_informed(informed_base: Any, base: Any) -> None:
+    if not isinstance(informed_base, bool):
+        raise ValueError(f"informed_base: expected True or False, got {informed_base!r}")
+    if informed_base and base is None:
+        raise ValueError("informed_base: True needs a base controller, got base=None")
 
 
 def _combine(base_action: np.ndarray, agent_action: np.ndarray, gain: float) -> np.ndarray:
@@ -206,6 +220,11 @@ class AgentEnv(gym.Wrapper):
     period : int
         Physics steps per agent step (:data:`AGENT_PERIOD`).
     reward : TrainingReward
+    informed_base : bool
+        Tell the base controller the residual: ``scale * a`` goes into its command as a known
+        input (``known_input`` of the baselines' ``predict``), so an EID base does not estimate
+        the residual as an input disturbance and cancel it. False (default): the residual is
+        added to the base's command after it, unknown to its observer and EID.
 
     Observation: ``Box((8,))`` (the env's) without a base, ``Box((14,))`` with one (then
     :data:`INTERNAL_NAMES`). Action: ``Box(-1, 1, (1,))``. ``info`` is the env's of the period's
@@ -219,6 +238,7 @@ class AgentEnv(gym.Wrapper):
         scale: float | None = None,
         period: int = AGENT_PERIOD,
         reward: TrainingReward | None = None,
+        informed_base: bool = False,
     ) -> None:
         super().__init__(env)
         config = getattr(env.unwrapped, "config", None)
@@ -236,9 +256,11 @@ class AgentEnv(gym.Wrapper):
         elif scale is None:
             raise ValueError("scale: a residual agent needs its authority in volts, got None")
         _check_scale(scale)
+        _check_informed(informed_base, base)
         self.base = base
         self.scale = float(scale)
         self.period = period
+        self.informed_base = informed_base
         self.reward_function = reward or TrainingReward()
         self._gain = self.scale / voltage_limit
         size = 8 + (len(INTERNAL_NAMES) if base is not None else 0)
@@ -251,22 +273,25 @@ class AgentEnv(gym.Wrapper):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._observation: np.ndarray | None = None
-        self._pending: BaseStep | None = None
+        self._base_memory: np.ndarray | None = None
+        self._preview: BaseStep | None = None
 
     def _agent_observation(self, observation: np.ndarray) -> np.ndarray:
+        """The agent's observation; also the base's step on it without the residual, which is
+        the step taken when the base does not know of the residual."""
         self._observation = observation
-        self._pending = base_step(self.base, observation[None], None if self._pending is None else self._pending.memory)
+        self._preview = base_step(self.base, observation[None], self._base_memory)
         if self.base is None:
             return observation
-        return np.concatenate([observation, self._pending.internals[0]])
+        return np.concatenate([observation, self._preview.internals[0]])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
-        self._pending = None
+        self._base_memory = None
         return self._agent_observation(observation), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._pending is None or self._observation is None:
+        if self._preview is None or self._observation is None:
             raise gym.error.ResetNeeded("Call reset() before step().")
         agent_action = np.asarray(action, dtype=np.float32).reshape(1)
         if not np.isfinite(agent_action).all():
@@ -278,10 +303,15 @@ class AgentEnv(gym.Wrapper):
         terminated = truncated = False
         info: dict[str, Any] = {}
         observation = self._observation
+        residual_volts = np.array([self.scale * float(agent_action[0])])
         for k in range(self.period):
-            if k:
-                self._pending = base_step(self.base, observation[None], self._pending.memory)
-            command = _combine(self._pending.action, agent_action, self._gain).astype(np.float32)
+            if self.informed_base:
+                step = base_step(self.base, observation[None], self._base_memory, residual_volts)
+                command = step.action
+            else:
+                step = self._preview if k == 0 else base_step(self.base, observation[None], self._base_memory)
+                command = _combine(step.action, agent_action, self._gain).astype(np.float32)
+            self._base_memory = step.memory
             observation, step_reward, terminated, truncated, info = self.env.step(command)
             env_reward += float(step_reward)
             reward += self.reward_function.sample(info["tracking_error"])
@@ -305,7 +335,8 @@ class AgentPolicy:
     ----------
     agent : object with SB3's ``predict``
         The trained model (or anything with its ``predict``).
-    base, scale, period, voltage_limit : as in :class:`AgentEnv` (``voltage_limit`` [V]).
+    base, scale, period, voltage_limit, informed_base : as in :class:`AgentEnv`
+        (``voltage_limit`` [V]).
     """
 
     def __init__(
@@ -315,16 +346,19 @@ class AgentPolicy:
         scale: float | None,
         voltage_limit: float,
         period: int = AGENT_PERIOD,
+        informed_base: bool = False,
     ) -> None:
         if not (isinstance(voltage_limit, (int, float)) and math.isfinite(voltage_limit) and voltage_limit > 0):
             raise ValueError(f"voltage_limit: expected a limit > 0 V, got {voltage_limit!r}")
         scale = float(voltage_limit) if scale is None else scale
         _check_scale(scale)
         _check_period(period)
+        _check_informed(informed_base, base)
         self.agent = agent
         self.base = base
         self.scale = float(scale)
         self.period = period
+        self.informed_base = informed_base
         self._gain = self.scale / float(voltage_limit)
         self._base_size = 0 if base is None else int(base.state_size)
         self.state_size = self._base_size + 2
@@ -362,8 +396,6 @@ class AgentPolicy:
             base_memory[fresh] = self.base._initial_memory(batch[fresh])
         observations32 = batch.astype(np.float32)
         step = base_step(self.base, observations32, base_memory)
-        if self._base_size:
-            memory[:, : self._base_size] = step.memory
         decide = memory[:, -1] % self.period == 0
         if decide.any():
             agent_observation = observations32[decide]
@@ -374,6 +406,13 @@ class AgentPolicy:
             action, _ = self.agent.predict(agent_observation, deterministic=True)
             memory[decide, -2] = np.clip(np.asarray(action, np.float32).reshape(-1), -1.0, 1.0)
         memory[:, -1] += 1
-        command = _combine(step.action, memory[:, -2].astype(np.float32), self._gain).astype(np.float32)
+        held = memory[:, -2].astype(np.float32)
+        if self.informed_base:
+            step = base_step(self.base, observations32, base_memory, self.scale * held.astype(np.float64))
+            command = step.action
+        else:
+            command = _combine(step.action, held, self._gain).astype(np.float32)
+        if self._base_size:
+            memory[:, : self._base_size] = step.memory
         command = command.reshape(-1, 1)
         return (command[0] if single else command), memory

@@ -94,7 +94,7 @@ def make_agent_env(
                    **env_options)
     base = make_base(str(config.base), env, config.base_design) if config.residual else None
     return AgentEnv(env, base=base, scale=config.residual_scale, period=AGENT_PERIOD,
-                    reward=TrainingReward(**config.reward_options()))
+                    reward=TrainingReward(**config.reward_options()), informed_base=config.informed_base)
 
 
 def make_vec_env(config: AgentConfig, seed: int | None = None, scenario: Any = None) -> Any:
@@ -353,7 +353,8 @@ def agent_policy(model: Any, config: AgentConfig, env: Any) -> AgentPolicy:
             f"env: expected a rip_gym env at the physics rate (decimation=1), got decimation={unwrapped.config.decimation}"
         )
     base = make_base(str(config.base), env, config.base_design) if config.residual else None
-    return AgentPolicy(model, base, config.residual_scale, float(unwrapped.config.params.voltage_limit), AGENT_PERIOD)
+    return AgentPolicy(model, base, config.residual_scale, float(unwrapped.config.params.voltage_limit), AGENT_PERIOD,
+                       informed_base=config.informed_base)
 
 
 # --- checkpoints -------------------------------------------------------------------------------

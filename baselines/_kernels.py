@@ -26,6 +26,7 @@ def observer_controller_step(
     filter_pole: float,
     voltage_limit: float,
     compensate: bool,
+    known_input: np.ndarray,
     volts: np.ndarray,
 ) -> None:
     """One step of the LQR (``compensate=False``) or EID-LQR controller for every row, in place.
@@ -37,6 +38,9 @@ def observer_controller_step(
     gain : (4,) K. phi : (4, 4), gamma_u : (4,), gamma_y : (4, 2) discretized observer.
     feedforward : (2,) u_d gains on [omega_d, d omega_d/dt]. innovation_gain : (2,) B+ L.
     filter_pole : exp(-T / tau). voltage_limit : [V]. compensate : subtract d_f (eq. 34).
+    known_input : (N,) volts added to the control law's output u_f (e.g. a residual agent's
+        action): the observer is driven by, and the EID (16) credits, u_f plus this input, so it
+        is not estimated as a disturbance. Zeros give the paper's controller exactly.
     volts : (N,) commanded voltage, written.
     """
     for i in range(observations.shape[0]):
@@ -52,6 +56,7 @@ def observer_controller_step(
             - gain[1] * x1
             + gain[2] * (omega_d - x2)
             - gain[3] * x3
+            + known_input[i]
         )
         command = nominal - filtered_eid if compensate else nominal
         if compensate:

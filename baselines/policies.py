@@ -136,6 +136,8 @@ class _Policy:
         state: np.ndarray | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
+        *,
+        known_input: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Normalized action for each observation, and the controller memory after it.
 
@@ -149,6 +151,11 @@ class _Policy:
             Rows whose episode has just begun are started afresh.
         deterministic : bool
             Ignored: the controllers are deterministic.
+        known_input : numpy.ndarray, shape (N,), optional
+            Volts added to the controller's own command before the clip to the voltage limit
+            (e.g. a residual agent's action). A controller with an observer (LQR, EID-LQR) takes
+            them as a known input of its model: its observer is driven by them and its EID does
+            not estimate them as a disturbance. None (or zeros) is the controller alone.
 
         Returns
         -------
@@ -159,7 +166,17 @@ class _Policy:
         """
         batch, single = decode_observation(observation)
         memory = self._memory(batch, state, episode_start)
-        volts = self._volts(batch, memory)
+        n = batch.shape[0]
+        if known_input is None:
+            added = np.zeros(n)
+        else:
+            try:
+                added = np.asarray(known_input, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                added = np.empty(0)
+            if added.shape != (n,) or not np.all(np.isfinite(added)):
+                raise ValueError(f"known_input: expected {n} finite voltages, got {known_input!r}")
+        volts = self._volts(batch, memory, added)
         action = (volts / self.voltage_limit).clip(-1.0, 1.0).astype(np.float32).reshape(-1, 1)
         return (action[0] if single else action), memory
 
@@ -190,7 +207,7 @@ class _Policy:
     def _initial_memory(self, batch: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
+    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
 
@@ -225,7 +242,7 @@ class PDPolicy(_Policy):
         design = design_eid_lqr(params)
         return cls(design.K, plant.dt, plant.voltage_limit)
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
+    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         k_theta, k_alpha, k_omega, k_beta = self.gains
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         return (
@@ -233,6 +250,7 @@ class PDPolicy(_Policy):
             - k_alpha * alpha
             + k_omega * (batch[:, _OBS["omega_reference"]] - batch[:, _OBS["omega"]])
             - k_beta * batch[:, _OBS["beta"]]
+            + known_input
         )
 
 
@@ -286,13 +304,13 @@ class LQRPolicy(_Policy):
         """Observer started at the encoder angles and filtered rates, filter at 0."""
         return np.concatenate([_measured_state(batch), np.zeros((batch.shape[0], 1))], axis=1)
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
+    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         assert memory is not None
         volts = np.empty(batch.shape[0])
         observer_controller_step(
             batch, memory, self.design.K, self._phi, self._gamma_u, self._gamma_y,
             self._feedforward, self._innovation_gain, self._filter_pole, self.voltage_limit,
-            self.compensate, volts,
+            self.compensate, known_input, volts,
         )
         return volts
 
@@ -544,7 +562,7 @@ class EnergySwingUpPolicy(_Policy):
         memory[:, -2] = batch[:, _OBS["beta"]]
         return memory
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None) -> np.ndarray:
+    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         assert memory is not None
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
@@ -563,9 +581,10 @@ class EnergySwingUpPolicy(_Policy):
                 self.catch_angle, self.aim_height, self.max_energy_margin,
             )
         swing_up_step(batch, memory, self._model, self._law, self.linearize_arm, volts)
+        volts[~caught] += known_input[~caught]
         if caught.any():
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
-            volts[caught] = self.catch_policy._volts(batch[caught], catch_memory)
+            volts[caught] = self.catch_policy._volts(batch[caught], catch_memory, known_input[caught])
             if catch_memory is not None:
                 memory[caught, self._catch_columns] = catch_memory
         return volts

@@ -160,7 +160,8 @@ def test_untrained_residual_equals_base_bit_for_bit(algo: str) -> None:
         np.testing.assert_array_equal(first.traces[name], second.traces[name], err_msg=name)
 
 
-def test_agent_policy_acts_as_in_training() -> None:
+@pytest.mark.parametrize("informed_base", [False, True])
+def test_agent_policy_acts_as_in_training(informed_base: bool) -> None:
     """The 1 kHz policy of a residual agent reproduces AgentEnv's trajectory for a nonzero actor."""
     config = tiny("sac", residual=True)
     model = build_model(config, make_vec_env(config), seed=0)
@@ -169,7 +170,7 @@ def test_agent_policy_acts_as_in_training() -> None:
     with torch.no_grad():
         model.actor.mu.bias.fill_(0.3)  # a residual that acts
     inner = gym.make(TRACK_ID, scenario="nominal")
-    env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=1.0)
+    env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=1.0, informed_base=informed_base)
     observation, _ = env.reset(seed=2)
     via_env = []
     for _ in range(30):
@@ -178,7 +179,7 @@ def test_agent_policy_acts_as_in_training() -> None:
         via_env.append(info["state"])
     single = gym.make(TRACK_ID, scenario="nominal")
     obs, _ = single.reset(seed=2)
-    policy = AgentPolicy(model, make_base("eid_lqr", single), 1.0, 10.0)
+    policy = AgentPolicy(model, make_base("eid_lqr", single), 1.0, 10.0, informed_base=informed_base)
     memory = None
     via_policy = []
     for k in range(300):
@@ -509,3 +510,42 @@ def test_eid_cancels_a_constant_residual() -> None:
             errors.append(info["tracking_error"][0])
         means[action] = float(np.mean(errors[300:]))
     assert abs(means[0.5] - means[0.0]) < 0.01
+
+
+def test_informed_eid_passes_a_constant_residual_through_the_loop() -> None:
+    """Told of the residual, EID-LQR's observer and EID take it as a known input: a constant
+    u0 = +1 V then shifts the arm as a step input of the LQR loop does, by the steady state
+    ``-(A - B K)^-1 B u0`` of the design model (an arm offset of 0.32 rad), instead of being
+    rejected (test above). A zero residual is the base controller bit for bit."""
+    from baselines.design import design_eid_lqr
+
+    means = {}
+    trajectories = {}
+    for informed, action in ((False, 0.0), (True, 0.0), (True, 0.5)):
+        inner = gym.make(TRACK_ID, scenario="nominal")
+        env = AgentEnv(inner, base=make_base("eid_lqr", inner), scale=2.0, informed_base=informed)
+        env.reset(seed=3)
+        errors, states = [], []
+        for _ in range(1000):
+            *_, info = env.step(np.array([action], np.float32))
+            errors.append(info["tracking_error"][0])
+            states.append(info["state"])
+        means[informed, action] = float(np.mean(errors[300:]))
+        trajectories[informed, action] = np.array(states)
+    np.testing.assert_array_equal(trajectories[True, 0.0], trajectories[False, 0.0])
+    design = design_eid_lqr(rip_gym.QubeServo2Params())
+    steady_state = -np.linalg.solve(design.A - design.B @ design.K.reshape(1, 4), design.B).reshape(4) * 1.0
+    shift = means[True, 0.5] - means[True, 0.0]  # tracking error = theta_d - theta
+    assert shift == pytest.approx(-steady_state[0], rel=0.1)
+
+
+def test_informed_base_needs_a_base_and_a_bool() -> None:
+    inner = gym.make(TRACK_ID)
+    with pytest.raises(ValueError, match="informed_base"):
+        AgentEnv(inner, informed_base=True)
+    with pytest.raises(ValueError, match="informed_base"):
+        AgentEnv(inner, base=make_base("eid_lqr", inner), scale=1.0, informed_base="yes")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="informed_base"):
+        tiny("ppo", residual=True, informed_base="yes")
+    with pytest.raises(ValueError, match="informed_base"):
+        tiny("ppo", informed_base=True)

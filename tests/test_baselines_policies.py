@@ -310,6 +310,27 @@ def test_state_of_wrong_shape_is_rejected(policies: dict[str, Any], kind: str) -
         policy.predict(obs, np.zeros((3, size)), episode_start=np.array([True, False]))
 
 
+@pytest.mark.parametrize("kind", POLICY_KINDS)
+def test_known_input_adds_to_the_command(policies: dict[str, Any], kind: str) -> None:
+    """``known_input`` volts add to the command of this step (before the clip); zeros change
+    nothing; a bad one is an error naming it. (Its effect on an observer's next estimate is
+    tested in test_agents: the EID then lets a constant input through.)"""
+    policy = policies[kind]
+    obs = _observations(4, seed=8, hanging_fraction=0.5 if kind.startswith("swing_up_") else 0.0)
+    alone, memory = policy.predict(obs)
+    zero, zero_memory = policy.predict(obs, known_input=np.zeros(4))
+    np.testing.assert_array_equal(alone, zero)
+    if memory is not None:
+        np.testing.assert_array_equal(memory, zero_memory)
+    added = np.array([0.5, -0.5, 0.25, 0.0])
+    shifted, _ = policy.predict(obs, known_input=added)
+    inside = np.abs(alone[:, 0]) < 0.9
+    np.testing.assert_allclose(shifted[inside, 0], alone[inside, 0] + added[inside] / policy.voltage_limit, atol=1e-6)
+    for bad in (np.zeros(3), np.array([0.0, np.nan, 0.0, 0.0]), "1 V"):
+        with pytest.raises(ValueError, match="known_input"):
+            policy.predict(obs, known_input=bad)
+
+
 def test_pd_ignores_state(policies: dict[str, Any]) -> None:
     """PD is memoryless: whatever state SB3 passes back (None), it returns None."""
     obs = _observations(2, seed=6)
