@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _rk4
+from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _rk4, _sincos
 
 # Columns of the float64 config vector.
 CFG_PHYSICS_DT, CFG_SUBSTEPS, CFG_DECIMATION, CFG_VELOCITY_POLE = 0, 1, 2, 3
@@ -36,30 +36,28 @@ EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
 OBSERVATION_SIZE = 8
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
-@_jit
+@_inline
 def _wrap(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
-    if -math.pi <= angle < math.pi:
-        return angle
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    wrapped = angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
+    return angle if (angle >= -math.pi) & (angle < math.pi) else wrapped
 
 
-@_jit
+@_inline
 def _encoder(angle: float, counts_per_radian: float) -> float:
     """The angle rounded to whole encoder counts (unchanged if counts_per_radian is 0)."""
     counts = angle * counts_per_radian
-    if counts_per_radian > 0.0 and abs(counts) < 2.0**52:  # beyond, every float is a whole count
-        return math.floor(counts + 0.5) / counts_per_radian
-    return angle
+    rounded = math.floor(counts + 0.5) / counts_per_radian
+    # beyond 2^52 counts every float is a whole count
+    return rounded if (counts_per_radian > 0.0) & (abs(counts) < 2.0**52) else angle
 
 
 @_jit
-def _run(
-    indices: np.ndarray,
-    advance: bool,
+def _advance(
     states: np.ndarray,
     estimator: np.ndarray,
     episode: np.ndarray,
@@ -67,116 +65,224 @@ def _run(
     noise: np.ndarray,
     disturbances: np.ndarray,
     params: np.ndarray,
+    coefficients: np.ndarray,
     cfg: np.ndarray,
-    observations: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Advance (or, with ``advance=False``, start) the episodes ``indices``; see :func:`step_batch`.
+    """The physics of :func:`step_batch`: amplifier, RK4, encoders and velocity filter.
 
-    The whole per-episode work is written out in this one loop on purpose: handing arrays to a
-    compiled helper costs reference counting per call, which was most of the step's time.
+    Batch-first on purpose: each loop over the episodes is free of calls and branches, over
+    contiguous per-episode columns, so that the compiler runs it on SIMD lanes (see
+    ``rip_gym.dynamics._sincos``). Writes the new state and estimator, the terminal voltage to
+    ``out[:, OUT_VOLTAGE]`` and the physics-error flag to ``out[:, OUT_PHYSICS_ERROR]``.
     """
+    n = states.shape[0]
     physics_dt = cfg[CFG_PHYSICS_DT]
     substeps = int(cfg[CFG_SUBSTEPS])
     decimation = int(cfg[CFG_DECIMATION])
     pole = cfg[CFG_VELOCITY_POLE]
     rate_gain = (1.0 - pole) / physics_dt
     sigma = cfg[CFG_NOISE_STD]
-    rk4_dt = physics_dt / substeps
+    quantize = cfg[CFG_QUANTIZE] > 0.0
+    h = physics_dt / substeps
     control_dt = physics_dt * decimation
-    for i in indices:
-        counts_per_radian = params[i, _COUNTS] / (2.0 * math.pi) if cfg[CFG_QUANTIZE] > 0.0 else 0.0
-        th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-        failed = False
-        if advance:
-            volts = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
-            action = commands[i, 1]
-            coefficients = _coefficients(params, i)
-            theta_measured, alpha_measured = estimator[i, 0], estimator[i, 1]
-            omega_estimate, beta_estimate = estimator[i, 2], estimator[i, 3]
-            start = episode[i, EPISODE_STEPS] * control_dt
-            for j in range(decimation):
-                step_start = start + j * physics_dt
-                arm_torque = pendulum_torque = 0.0
+    # Per-episode columns (structure of arrays).
+    th, al, om, be = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    theta_measured, alpha_measured = np.empty(n), np.empty(n)
+    omega_estimate, beta_estimate = np.empty(n), np.empty(n)
+    volts = np.empty(n)
+    counts_per_radian = np.empty(n)
+    arm_torque = np.zeros(n)
+    pendulum_torque = np.zeros(n)
+    for i in range(n):
+        th[i], al[i], om[i], be[i] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+        theta_measured[i], alpha_measured[i] = estimator[i, 0], estimator[i, 1]
+        omega_estimate[i], beta_estimate[i] = estimator[i, 2], estimator[i, 3]
+        volts[i] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
+        counts_per_radian[i] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+    for j in range(decimation):
+        if disturbances.shape[1]:
+            for i in range(n):
+                # The pulse's mean torque over this physics step: the step receives exactly its
+                # share of the angular impulse, whatever physics_dt is.
+                step_start = episode[i, EPISODE_STEPS] * control_dt + j * physics_dt
+                arm, pendulum = 0.0, 0.0
                 for m in range(disturbances.shape[1]):
-                    # The pulse's mean torque over this physics step: the step receives exactly
-                    # its share of the angular impulse, whatever physics_dt is.
                     pulse_start = disturbances[i, m, 0]
                     pulse_end = pulse_start + disturbances[i, m, 2]
                     overlap = min(step_start + physics_dt, pulse_end) - max(step_start, pulse_start)
                     if overlap > 0.0:
                         mean_torque = disturbances[i, m, 1] * overlap / physics_dt
                         if disturbances[i, m, 3] == 0.0:
-                            arm_torque += mean_torque
+                            arm += mean_torque
                         else:
-                            pendulum_torque += mean_torque
-                for _ in range(substeps):
-                    th, al, om, be = _rk4(
-                        th, al, om, be, volts, arm_torque, pendulum_torque, rk4_dt, coefficients
-                    )
-                theta_new = _encoder(th + sigma * noise[i, j, 0], counts_per_radian)
-                alpha_new = _encoder(al + sigma * noise[i, j, 1], counts_per_radian)
-                omega_estimate = pole * omega_estimate + rate_gain * (theta_new - theta_measured)
-                beta_estimate = pole * beta_estimate + rate_gain * (alpha_new - alpha_measured)
-                theta_measured, alpha_measured = theta_new, alpha_new
-            failed = not (
-                math.isfinite(th) and math.isfinite(al) and math.isfinite(om) and math.isfinite(be)
-                and math.isfinite(omega_estimate) and math.isfinite(beta_estimate)
-            )
-            if failed:  # keep the last finite state and estimate
-                th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-                theta_measured, alpha_measured = estimator[i, 0], estimator[i, 1]
-                omega_estimate, beta_estimate = estimator[i, 2], estimator[i, 3]
-            episode[i, EPISODE_STEPS] += 1.0
-        else:
-            volts = action = 0.0
-            theta_measured = _encoder(th + sigma * noise[i, 0, 0], counts_per_radian)
-            alpha_measured = _encoder(al + sigma * noise[i, 0, 1], counts_per_radian)
-            omega_estimate, beta_estimate = om, be
-        states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th, al, om, be
-        estimator[i, 0], estimator[i, 1] = theta_measured, alpha_measured
-        estimator[i, 2], estimator[i, 3] = omega_estimate, beta_estimate
+                            pendulum += mean_torque
+                arm_torque[i], pendulum_torque[i] = arm, pendulum
+        for _ in range(substeps):
+            for i in range(n):
+                c = (
+                    coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
+                    coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
+                    coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
+                )
+                th[i], al[i], om[i], be[i] = _rk4(
+                    th[i], al[i], om[i], be[i], volts[i], arm_torque[i], pendulum_torque[i], h, c
+                )
+        for i in range(n):
+            theta_new = _encoder(th[i] + sigma * noise[i, j, 0], counts_per_radian[i])
+            alpha_new = _encoder(al[i] + sigma * noise[i, j, 1], counts_per_radian[i])
+            omega_estimate[i] = pole * omega_estimate[i] + rate_gain * (theta_new - theta_measured[i])
+            beta_estimate[i] = pole * beta_estimate[i] + rate_gain * (alpha_new - alpha_measured[i])
+            theta_measured[i], alpha_measured[i] = theta_new, alpha_new
+    for i in range(n):
+        finite = (
+            math.isfinite(th[i]) and math.isfinite(al[i]) and math.isfinite(om[i]) and math.isfinite(be[i])
+            and math.isfinite(omega_estimate[i]) and math.isfinite(beta_estimate[i])
+        )
+        if finite:  # else keep the last finite state and estimate
+            states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[i], al[i], om[i], be[i]
+            estimator[i, 0], estimator[i, 1] = theta_measured[i], alpha_measured[i]
+            estimator[i, 2], estimator[i, 3] = omega_estimate[i], beta_estimate[i]
+        out[i, OUT_VOLTAGE] = volts[i]
+        out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+        episode[i, EPISODE_STEPS] += 1.0
 
-        # Catch, reference, errors, reward, termination at the episode's new time.
-        time = episode[i, EPISODE_STEPS] * control_dt
-        t0 = episode[i, EPISODE_TRACKING_START]
-        if math.isnan(t0) and abs(_wrap(alpha_measured)) <= cfg[CFG_CATCH_ANGLE]:
-            t0 = time
-            episode[i, EPISODE_TRACKING_START] = t0
-        theta_d = omega_d = accel_d = 0.0
-        if not math.isnan(t0):
-            amplitude, frequency = cfg[CFG_AMPLITUDE], cfg[CFG_FREQUENCY]
-            phase = frequency * (time - t0)
-            theta_d = amplitude * math.sin(phase)
-            omega_d = amplitude * frequency * math.cos(phase)
-            accel_d = -frequency * frequency * theta_d
-        error_theta = theta_d - th
-        error_alpha = _wrap(al)
-        reward = -(error_theta * error_theta + error_alpha * error_alpha)
-        reward -= cfg[CFG_VOLTAGE_PENALTY] * action * action
-        fallen = abs(error_alpha) > cfg[CFG_FALL_ANGLE]
-        out_of_range = abs(th) > cfg[CFG_ARM_LIMIT]
 
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = th, al, om, be
-        out[i, 4], out[i, 5] = theta_measured, alpha_measured
-        out[i, OUT_VOLTAGE] = volts
-        out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
-        out[i, 10], out[i, 11] = error_theta, error_alpha
-        out[i, OUT_REWARD] = reward
-        out[i, OUT_TERMINATED] = 1.0 if (fallen or out_of_range or failed) else 0.0
-        out[i, OUT_PHYSICS_ERROR] = 1.0 if failed else 0.0
-        out[i, OUT_TRACKING_START] = t0
-        if cfg[CFG_STATE_OBSERVATION] > 0.0:
-            theta_seen, alpha_seen, omega_seen, beta_seen = th, al, om, be
-        else:
-            theta_seen, alpha_seen = theta_measured, alpha_measured
-            omega_seen, beta_seen = omega_estimate, beta_estimate
-        observations[i, 0] = theta_seen
-        observations[i, 1] = math.sin(alpha_seen)
-        observations[i, 2] = math.cos(alpha_seen)
-        observations[i, 3] = omega_seen
-        observations[i, 4] = beta_seen
-        observations[i, 5], observations[i, 6], observations[i, 7] = theta_d, omega_d, accel_d
+@_jit
+def fill_coefficients(params: np.ndarray, indices: np.ndarray, coefficients: np.ndarray) -> None:
+    """Write the model coefficients (``rip_gym.dynamics._coefficients``) of the rows ``indices``
+    of ``params`` into the columns of ``coefficients`` (12, N): the table :func:`step_batch` reads,
+    filled when an episode's parameters are drawn."""
+    for i in indices:
+        c = _coefficients(params, i)
+        for k in range(12):
+            coefficients[k, i] = c[k]
+
+
+def coefficient_table(params: np.ndarray) -> np.ndarray:
+    """The coefficients (12, N) of every row of ``params`` (see :func:`fill_coefficients`)."""
+    coefficients = np.empty((12, params.shape[0]))
+    fill_coefficients(params, np.arange(params.shape[0]), coefficients)
+    return coefficients
+
+
+@_inline
+def _tracking_start(estimator: np.ndarray, episode: np.ndarray, cfg: np.ndarray, i: int) -> tuple[float, float]:
+    """(time, tracking start t0) of episode ``i``: t0 is set to the time at the catch."""
+    time = episode[i, EPISODE_STEPS] * (cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION])
+    t0 = episode[i, EPISODE_TRACKING_START]
+    caught = math.isnan(t0) & (abs(_wrap(estimator[i, 1])) <= cfg[CFG_CATCH_ANGLE])
+    return time, (time if caught else t0)
+
+
+@_inline
+def _row(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+    i: int,
+    t0: float,
+    sin_phase: float,
+    cos_phase: float,
+    sin_seen: float,
+    cos_seen: float,
+) -> None:
+    """Reference, errors, reward, termination and observation of episode ``i`` at its current
+    state and time, written to ``episode``, ``out`` and ``observations``, given its tracking
+    start ``t0`` (:func:`_tracking_start`), the sine and cosine of the reference phase
+    ``frequency (time - t0)`` (of 0 before the catch) and of the observed pendulum angle.
+    ``out``'s voltage and physics-error columns are read."""
+    th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+    tracking = not math.isnan(t0)
+    amplitude, frequency = cfg[CFG_AMPLITUDE], cfg[CFG_FREQUENCY]
+    theta_d = amplitude * sin_phase if tracking else 0.0
+    omega_d = amplitude * frequency * cos_phase if tracking else 0.0
+    accel_d = -frequency * frequency * theta_d if tracking else 0.0
+    error_theta = theta_d - th
+    error_alpha = _wrap(al)
+    action = commands[i, 1]
+    reward = -(error_theta * error_theta + error_alpha * error_alpha)
+    reward -= cfg[CFG_VOLTAGE_PENALTY] * action * action
+    fallen = abs(error_alpha) > cfg[CFG_FALL_ANGLE]
+    out_of_range = abs(th) > cfg[CFG_ARM_LIMIT]
+    failed = out[i, OUT_PHYSICS_ERROR] > 0.0
+    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
+
+    episode[i, EPISODE_TRACKING_START] = t0
+    out[i, 0], out[i, 1], out[i, 2], out[i, 3] = th, al, om, be
+    out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+    out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
+    out[i, 10], out[i, 11] = error_theta, error_alpha
+    out[i, OUT_REWARD] = reward
+    out[i, OUT_TERMINATED] = 1.0 if fallen | out_of_range | failed else 0.0
+    out[i, OUT_TRACKING_START] = t0
+    observations[i, 0] = th if state_seen else estimator[i, 0]
+    observations[i, 1] = sin_seen
+    observations[i, 2] = cos_seen
+    observations[i, 3] = om if state_seen else estimator[i, 2]
+    observations[i, 4] = be if state_seen else estimator[i, 3]
+    observations[i, 5], observations[i, 6], observations[i, 7] = theta_d, omega_d, accel_d
+
+
+@_inline
+def _angles(
+    states: np.ndarray, estimator: np.ndarray, cfg: np.ndarray, i: int, time: float, t0: float
+) -> tuple[float, float]:
+    """(reference phase, observed pendulum angle) of episode ``i``."""
+    phase = cfg[CFG_FREQUENCY] * (time - t0) if not math.isnan(t0) else 0.0
+    return phase, (states[i, 1] if cfg[CFG_STATE_OBSERVATION] > 0.0 else estimator[i, 1])
+
+
+@_jit
+def _finish(
+    indices: np.ndarray,
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Catch, reference, errors, reward, termination and observation (:func:`_row`) of the
+    episodes ``indices``."""
+    for i in indices:
+        time, t0 = _tracking_start(estimator, episode, cfg, i)
+        phase, alpha_seen = _angles(states, estimator, cfg, i, time, t0)
+        sin_phase, cos_phase = _sincos(phase)
+        sin_seen, cos_seen = _sincos(alpha_seen)
+        _row(states, estimator, episode, commands, cfg, observations, out, i, t0, sin_phase, cos_phase,
+             sin_seen, cos_seen)
+
+
+@_jit
+def _finish_all(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`_finish` of every episode, the same values; its sines and cosines in a loop over
+    contiguous columns, which the compiler vectorizes."""
+    n = states.shape[0]
+    tracking_start, phase, alpha_seen = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        time, tracking_start[i] = _tracking_start(estimator, episode, cfg, i)
+        phase[i], alpha_seen[i] = _angles(states, estimator, cfg, i, time, tracking_start[i])
+    sin_phase, cos_phase, sin_seen, cos_seen = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        sin_phase[i], cos_phase[i] = _sincos(phase[i])
+        sin_seen[i], cos_seen[i] = _sincos(alpha_seen[i])
+    for i in range(n):
+        _row(states, estimator, episode, commands, cfg, observations, out, i, tracking_start[i],
+             sin_phase[i], cos_phase[i], sin_seen[i], cos_seen[i])
 
 
 @_jit
@@ -188,6 +294,7 @@ def step_batch(
     noise: np.ndarray,
     disturbances: np.ndarray,
     params: np.ndarray,
+    coefficients: np.ndarray,
     cfg: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
@@ -204,6 +311,7 @@ def step_batch(
     disturbances : (N, M, 4) impulses [start s, torque N m, duration s, joint index]; each
         physics step gets the pulse's torque averaged over the step (exact angular impulse).
     params : (N, P) packed plant parameters.
+    coefficients : (12, N) the model coefficients of ``params`` (:func:`coefficient_table`).
     cfg : (CFG_SIZE,) configuration.
     observations : (N, 8) float32, written.
     out : (N, OUT_SIZE) float64, written.
@@ -211,10 +319,8 @@ def step_batch(
     A step whose state turns non-finite is not committed: the episode keeps its previous state
     and reports ``physics_error`` (and terminates).
     """
-    _run(
-        np.arange(states.shape[0]), True, states, estimator, episode, commands, noise,
-        disturbances, params, cfg, observations, out,
-    )
+    _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
+    _finish_all(states, estimator, episode, commands, cfg, observations, out)
 
 
 @_jit
@@ -234,9 +340,13 @@ def observe_batch(
 
     ``noise`` has shape (N, 1, 2): standard normals for the first encoder sample.
     """
-    no_commands = np.zeros((states.shape[0], 2))
-    no_disturbances = np.zeros((states.shape[0], 0, 4))
-    _run(
-        indices, False, states, estimator, episode, no_commands, noise, no_disturbances,
-        params, cfg, observations, out,
-    )
+    sigma = cfg[CFG_NOISE_STD]
+    quantize = cfg[CFG_QUANTIZE] > 0.0
+    for i in indices:
+        counts_per_radian = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+        estimator[i, 0] = _encoder(states[i, 0] + sigma * noise[i, 0, 0], counts_per_radian)
+        estimator[i, 1] = _encoder(states[i, 1] + sigma * noise[i, 0, 1], counts_per_radian)
+        estimator[i, 2], estimator[i, 3] = states[i, 2], states[i, 3]
+        out[i, OUT_VOLTAGE] = 0.0
+        out[i, OUT_PHYSICS_ERROR] = 0.0
+    _finish(indices, states, estimator, episode, np.zeros((states.shape[0], 2)), cfg, observations, out)

@@ -57,10 +57,45 @@ _DR, _DP, _FC, _WC, _KC, _THC, _DB, _VMAX, _COUNTS = 8, 9, 10, 11, 12, 13, 14, 1
 assert PARAM_NAMES[_G] == "gravity" and PARAM_NAMES[_COUNTS] == "encoder_counts"
 assert len(PARAM_NAMES) == 17
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+# pi/2 in three parts (fdlibm's pio2_1, pio2_2, pio2_3): q * _PIO2_1 is exact for |q| < 2^20.
+_PIO2_1, _PIO2_2, _PIO2_3 = 1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21
+_SINCOS_DOMAIN = 2.0**20 * _PIO2_1
+# fdlibm's minimax polynomials of sin and cos on [-pi/4, pi/4] (error below 2^-58).
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
-@_jit
+@_inline
+def _sincos(x: float) -> tuple[float, float]:
+    """(sin x, cos x), within 1 ulp of the exact values for |x| < 1.6e6 rad; NaN beyond.
+
+    fdlibm's algorithm (Cody-Waite reduction by pi/2, its minimax kernels), written without
+    calls or branches so that the compiler vectorizes loops over a batch: libm's sin and cos are
+    calls, and keep a loop scalar. It agrees with libm bit for bit on about 70 % of arguments
+    and differs by 1 ulp on the rest.
+    """
+    quadrant_count = math.floor(x * 0.63661977236758134308 + 0.5)
+    r = ((x - quadrant_count * _PIO2_1) - quadrant_count * _PIO2_2) - quadrant_count * _PIO2_3
+    z = r * r
+    sine = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    half_z = 0.5 * z
+    w = 1.0 - half_z
+    cosine = w + (((1.0 - w) - half_z) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+    quadrant = quadrant_count - 4.0 * math.floor(quadrant_count * 0.25)  # 0, 1, 2 or 3
+    odd = quadrant == 1.0 or quadrant == 3.0
+    sin_sign = -1.0 if quadrant >= 2.0 else 1.0
+    cos_sign = -1.0 if quadrant == 1.0 or quadrant == 2.0 else 1.0
+    if not abs(x) < _SINCOS_DOMAIN:  # beyond, the reduction is inexact
+        return math.nan, math.nan
+    return sin_sign * (cosine if odd else sine), cos_sign * (sine if odd else cosine)
+
+
+@_inline
 def _amplifier(command: float, limit: float, deadband: float) -> float:
     """Terminal voltage [V] for a commanded one: clipped to +-limit, then the dead-band."""
     volts = min(max(command, -limit), limit)
@@ -70,7 +105,7 @@ def _amplifier(command: float, limit: float, deadband: float) -> float:
     return excess if volts > 0.0 else -excess
 
 
-@_jit
+@_inline
 def _coefficients(params: np.ndarray, i: int) -> tuple[float, ...]:
     """The model's coefficients from row i of a packed parameter array, as a tuple of floats.
 
@@ -95,7 +130,7 @@ def _coefficients(params: np.ndarray, i: int) -> tuple[float, ...]:
     )
 
 
-@_jit
+@_inline
 def _accelerations(
     theta: float,
     alpha: float,
@@ -111,7 +146,7 @@ def _accelerations(
         arm_inertia, quarter_mlp2, half_coupling, pendulum_inertia, gravity_torque, motor_gain,
         arm_viscous, coulomb, coulomb_velocity_squared, cable_stiffness, cable_rest, pendulum_viscous,
     ) = coefficients
-    sin_a, cos_a = math.sin(alpha), math.cos(alpha)
+    sin_a, cos_a = _sincos(alpha)
     m11 = arm_inertia + quarter_mlp2 * sin_a * sin_a
     m12 = half_coupling * cos_a
     tau_arm = (
@@ -131,7 +166,7 @@ def _accelerations(
     )
 
 
-@_jit
+@_inline
 def _rk4(
     th: float,
     al: float,

@@ -229,6 +229,10 @@ class EnvConfig:
         ``options["params"]`` (a mapping of parameter names) overrides the drawn parameters;
         ``options["state"]`` (4 finite numbers) replaces the drawn start state.
         """
+        if not options and self._fixed_plant is not None and not self.scenario.disturbances:
+            # the common case, drawn as below without the per-call checks
+            state = self._start_low + self._start_span * rng.random(4)
+            return Episode(params=self._fixed_plant, disturbances=self.scenario.disturbance_table(rng), state=state)
         options = {} if options is None else options
         if not isinstance(options, Mapping):
             raise ValueError(f"options: expected a mapping or None, got {options!r}")
@@ -310,9 +314,10 @@ def validate_action(action: Any, expected_shape: tuple[int, ...]) -> np.ndarray:
     if array.shape != expected_shape:
         raise ValueError(f"action: expected shape {expected_shape}, got shape {array.shape}: {action!r}")
     values = array.astype(np.float64)
-    if not np.all(np.isfinite(values)):
+    if not np.isfinite(values).all():
         raise ValueError(f"action: expected finite values, got {action!r}")
-    return np.clip(values, -1.0, 1.0)
+    np.minimum(values, 1.0, out=values)
+    return np.maximum(values, -1.0, out=values)
 
 
 class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -368,6 +373,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         fixed = self.config.fixed_plant_array
         plant = params_to_array(episode.params) if fixed is None or "params" in (options or {}) else fixed
         self._param_array = plant[None].copy()
+        self._coefficients = tr.coefficient_table(self._param_array)
         self._disturbances = episode.disturbances[None]
         self._states = episode.state[None].copy()
         self._estimator = np.zeros((1, 4))
@@ -405,7 +411,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         out = np.empty((1, tr.OUT_SIZE))
         tr.step_batch(
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._param_array, self._cfg, observations, out,
+            self._param_array, self._coefficients, self._cfg, observations, out,
         )
         row = out[0]
         self._last_out = row

@@ -96,10 +96,12 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._estimator = np.zeros((n, 4))
         self._episode = np.zeros((n, 2))
         self._param_array = np.repeat(params_to_array([self.config.params]), n, axis=0)
+        self._coefficients = tr.coefficient_table(self._param_array)
         self._disturbances = np.zeros((n, len(self.config.scenario.disturbances), 4))
         self._pending_volts = np.zeros((n, self._delay))
         self._noise = np.zeros((n, decimation, 2))
         self._rngs: list[np.random.Generator] = []
+        self._first_noise: np.ndarray | None = None
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
@@ -169,7 +171,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         out = np.empty((self.num_envs, tr.OUT_SIZE))
         tr.step_batch(
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._param_array, self._cfg, observations, out,
+            self._param_array, self._coefficients, self._cfg, observations, out,
         )
         rewards = out[:, tr.OUT_REWARD].copy()
         terminated = out[:, tr.OUT_TERMINATED] > 0.0
@@ -251,21 +253,39 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         out: np.ndarray,
     ) -> None:
         """Draw new episodes for ``indices`` (each from its own generator) and observe them."""
-        first_noise = np.zeros((self.num_envs, 1, 2))
+        reset_indices = indices
+        if self._first_noise is None or self._noise_std > 0.0:
+            self._first_noise = np.zeros((self.num_envs, 1, 2))
+        first_noise = self._first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
+        has_disturbances = self._disturbances.shape[1] > 0
+        if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
+            # What draw_episode draws for such a plant (the start state only), for all at once:
+            # each sub-env's generator draws its own four uniforms, in the single env's order.
+            config = self.config
+            uniforms = np.array([self._rngs[i].random(4) for i in indices]).reshape(-1, 4)
+            self._states[indices] = config._start_low + config._start_span * uniforms
+            indices = ()
         for i in indices:
             rng = self._rngs[i]
             episode = self.config.draw_episode(rng, options)
-            self._param_array[i] = params_to_array(episode.params) if fixed is None else fixed
-            self._disturbances[i] = episode.disturbances
+            if fixed is None:
+                self._param_array[i] = params_to_array(episode.params)
+            if has_disturbances:
+                self._disturbances[i] = episode.disturbances
             self._states[i] = episode.state
-            self._episode[i] = (0.0, tracking_start)
-            self._pending_volts[i] = 0.0
             if self._noise_std > 0.0:
                 first_noise[i, 0] = rng.standard_normal(2)
+        indices = np.asarray(reset_indices, dtype=np.int64)
+        if fixed is not None:
+            self._param_array[indices] = fixed
+        self._episode[indices, 0] = 0.0
+        self._episode[indices, 1] = tracking_start
+        self._pending_volts[indices] = 0.0
+        tr.fill_coefficients(self._param_array, indices, self._coefficients)
         tr.observe_batch(
-            np.asarray(indices, dtype=np.int64), self._states, self._estimator, self._episode,
+            indices, self._states, self._estimator, self._episode,
             first_noise, self._param_array, self._cfg, observations, out,
         )
 
@@ -299,7 +319,9 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _params_info(self, indices: np.ndarray) -> dict[str, Any]:
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[indices] = True
-        table = self._param_array.T.copy()  # one copy; the columns below are views of it
+        # Gymnasium's convention: entries outside the mask hold the default value (0)
+        table = np.zeros((len(PARAM_NAMES), self.num_envs))
+        table[:, indices] = self._param_array[indices].T
         columns = {name: table[k] for k, name in enumerate(PARAM_NAMES)}
         columns["encoder_counts"] = columns["encoder_counts"].astype(np.int64)
         return {"params": columns, "_params": mask}
