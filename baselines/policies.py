@@ -88,7 +88,7 @@ def decode_observation(observation: Any) -> tuple[np.ndarray, bool]:
             f"observation: expected shape ({OBSERVATION_SIZE},) or (N, {OBSERVATION_SIZE}) "
             f"({', '.join(OBSERVATION_NAMES)}), got shape {array.shape}"
         )
-    if not np.all(np.isfinite(batch)):
+    if not np.isfinite(batch).all():
         raise ValueError(f"observation: expected finite values, got {observation!r}")
     return batch, single
 
@@ -174,10 +174,10 @@ class _Policy:
                 added = np.asarray(known_input, dtype=np.float64).reshape(-1)
             except (TypeError, ValueError):
                 added = np.empty(0)
-            if added.shape != (n,) or not np.all(np.isfinite(added)):
+            if added.shape != (n,) or not np.isfinite(added).all():
                 raise ValueError(f"known_input: expected {n} finite voltages, got {known_input!r}")
         volts = self._volts(batch, memory, added)
-        action = (volts / self.voltage_limit).clip(-1.0, 1.0).astype(np.float32).reshape(-1, 1)
+        action = np.minimum(np.maximum(volts / self.voltage_limit, -1.0), 1.0).astype(np.float32).reshape(-1, 1)
         return (action[0] if single else action), memory
 
     def _memory(
@@ -194,7 +194,7 @@ class _Policy:
                 f"state: expected shape ({n}, {self.state_size}) as returned by predict, got "
                 f"{memory.shape}"
             )
-        if not np.all(np.isfinite(memory)):
+        if not np.isfinite(memory).all():
             raise ValueError(f"state: expected finite values as returned by predict, got {state!r}")
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
@@ -573,6 +573,10 @@ class EnergySwingUpPolicy(_Policy):
                 )
             memory[newly_caught, 0] = 1.0
         caught = memory[:, 0] == 1.0
+        if caught.all():  # the swing-up kernels skip caught rows; the catch policy updates its
+            # columns of the memory in place
+            catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
+            return self.catch_policy._volts(batch, catch_memory, known_input)
 
         volts = np.zeros(batch.shape[0])
         if self.adapt_margin:
@@ -581,7 +585,8 @@ class EnergySwingUpPolicy(_Policy):
                 self.catch_angle, self.aim_height, self.max_energy_margin,
             )
         swing_up_step(batch, memory, self._model, self._law, self.linearize_arm, volts)
-        volts[~caught] += known_input[~caught]
+        if known_input.any():
+            volts[~caught] += known_input[~caught]
         if caught.any():
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
             volts[caught] = self.catch_policy._volts(batch[caught], catch_memory, known_input[caught])

@@ -1,22 +1,37 @@
-"""Env steps per second of rip_gym against Gymnasium's own envs, measured in the same run.
+"""Speed of rip_gym against Gymnasium's own envs, measured in the same run, and where the time goes.
 
-Single env: ``gym.make("rip_gym/RIPTrack-v1")`` (1 kHz, one RK4 step per env step) against
-``gym.make("Pendulum-v1")``. Vector env: ``gym.make_vec("rip_gym/RIPTrack-v1", num_envs=N,
-vectorization_mode="vector_entry_point")`` against Gymnasium's ``CartPoleVectorEnv`` at the same N.
-Both sides step uniformly random actions and reset when an episode ends. Each measurement is
-repeated, interleaving the envs, and the median is reported.
+In one run, every figure as a ratio against a reference measured in the same run:
+
+* envs: ``gym.make("rip_gym/RIPTrack-v1", scenario="nominal")`` against ``gym.make("Pendulum-v1")``;
+  the native vector env at each ``--num-envs`` N against Gymnasium's
+  ``gym.make_vec("CartPole-v1", num_envs=N, vectorization_mode="vector_entry_point")``. Both sides
+  step uniformly random actions (autoreset inside); each measurement is repeated, interleaving
+  the envs, and the median is reported;
+* the arithmetic limit of the transition: its operations per env step (counted in
+  ``rip_gym._transition`` and ``rip_gym.dynamics``), this machine's measured throughput for each
+  kind (vectorized arithmetic, sqrt, division, the vectorizable sin/cos, libm's sin and cos), the
+  time they add up to, and the compiled transition's measured time per env step;
+* the baseline controllers: one batched ``predict`` for N = 1024 observations per env, and one
+  scalar step;
+* PPO (stable-baselines3) training steps/s on ``agents.vec_env.NativeVecEnv`` against
+  ``DummyVecEnv`` and ``SubprocVecEnv`` over single envs, and the share of training time spent
+  in the env;
+* the wall time of ``python -m experiments.table2`` and of ``python -m experiments.compare`` with
+  their defaults (subprocesses; ``--skip-experiments`` leaves them out).
 
 Usage::
 
-    python benchmarks/speed.py [--seconds 1.0] [--repeats 5] [--num-envs 1024] [--json FILE]
+    python benchmarks/speed.py [--seconds 1.0] [--repeats 5] [--num-envs 1024 8192]
+        [--json FILE] [--markdown docs/benchmarks.md] [--skip-training] [--skip-experiments]
 
-The issue's floors: single >= 0.8x Pendulum-v1, vector >= 0.3x CartPole vector.
+The issue's targets are printed beside each ratio; the exit status is 1 when one is missed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -25,19 +40,43 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numba
 import numpy as np
 
 import rip_gym
+from rip_gym import _transition as tr
+from rip_gym.dynamics import _sincos
 
-FLOORS = {"single": 0.8, "vector": 0.3}
+TARGETS = {
+    "single_vs_pendulum": 1.5,
+    "vector_vs_cartpole": 1.0,
+    "batched_predict_us_per_env": 0.5,
+    "scalar_step_us": 20.0,
+    "table2_s": 10.0,
+    "compare_s": 120.0,
+}
+ENV_ID = "rip_gym/RIPTrack-v1"
+SCENARIO = "nominal"
+
+# Operations per env step of the transition at decimation 1, one RK4 substep, counted in the
+# source: per acceleration evaluation (4 per RK4 step) one sin/cos pair, one sqrt, two divisions
+# and 42 other arithmetic operations; 8 per stage for the stage state; 24 for the RK4 sum; the
+# encoders and filter 20, 2 divisions, 2 floors; the outputs (reference, wraps, reward, observation)
+# 2 sin/cos pairs, 2 divisions and 40 other operations.
+OPERATIONS = {
+    "arithmetic": 4 * (42 + 8) + 24 + 20 + 40,
+    "sqrt": 4,
+    "division": 4 * 2 + 2 + 2,
+    "sincos": 4 + 2,
+}
 
 
-def single_env_rate(env_id: str, seconds: float, seed: int = 0) -> float:
+def single_env_rate(env_id: str, seconds: float, seed: int = 0, **options: Any) -> float:
     """Env steps per second of ``gym.make(env_id)`` stepping random actions."""
-    env = gym.make(env_id)
+    env = gym.make(env_id, **options)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     actions = [env.action_space.sample() for _ in range(4096)]
@@ -56,14 +95,15 @@ def single_env_rate(env_id: str, seconds: float, seed: int = 0) -> float:
     return rate
 
 
-def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0) -> float:
-    """Sub-env steps per second of the native vector env (autoreset inside)."""
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0, **options: Any) -> float:
+    """Sub-env steps per second of the native vector env (autoreset inside), after 1,000 steps
+    of warm-up, so that episodes end and reset at their steady rate."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **options)
     envs.reset(seed=seed)
     envs.action_space.seed(seed)
     actions = [envs.action_space.sample() for _ in range(64)]
-    for action in actions[:20]:
-        envs.step(action)
+    for k in range(1000):
+        envs.step(actions[k % len(actions)])
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for action in actions:
@@ -73,6 +113,199 @@ def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0) -
     envs.close()
     return rate
 
+
+# --- the arithmetic limit ----------------------------------------------------------------------
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _arithmetic_loop(x: np.ndarray, out: np.ndarray) -> None:
+    """48 dependent multiply-adds per element, over contiguous elements (vectorized)."""
+    for i in range(x.shape[0]):
+        value = x[i]
+        for _ in range(24):
+            value = value * 0.999 + 0.001
+        out[i] = value
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sqrt_loop(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        out[i] = math.sqrt(x[i] * x[i] + 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _division_loop(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        out[i] = 1.0 / (x[i] + 2.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sincos_loop(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        s, c = _sincos(x[i])
+        out[i] = s + c
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _libm_loop(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        out[i] = math.sin(x[i]) + math.cos(x[i])
+
+
+def _ns_per_element(loop: Any, n: int = 8192, repeats: int = 200) -> float:
+    x = np.random.default_rng(0).uniform(-3.0, 3.0, n)
+    out = np.empty(n)
+    loop(x, out)
+    best = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            loop(x, out)
+        best = min(best, (time.perf_counter() - start) / repeats / n * 1e9)
+    return best
+
+
+def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
+    """The transition's operation counts, the machine's throughput for them, the time they add up
+    to per env step, and the compiled transition's measured time per env step [ns]."""
+    costs = {
+        "arithmetic": _ns_per_element(_arithmetic_loop) / 48.0,
+        "sqrt": _ns_per_element(_sqrt_loop),
+        "division": _ns_per_element(_division_loop),
+        "sincos": _ns_per_element(_sincos_loop),
+    }
+    libm_sincos = _ns_per_element(_libm_loop)
+    limit = sum(OPERATIONS[kind] * costs[kind] for kind in OPERATIONS)
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=SCENARIO)
+    envs.reset(seed=0)
+    raw = envs.unwrapped
+    observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
+    out = np.empty((num_envs, tr.OUT_SIZE))
+    states, estimator, episode = raw._states.copy(), raw._estimator.copy(), raw._episode.copy()
+    commands = np.zeros((num_envs, 2))
+    arguments = (states, estimator, episode, commands, raw._noise, raw._disturbances, raw._param_array,
+                 raw._coefficients, raw._cfg, observations, out)
+    tr.step_batch(*arguments)
+    kernel = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(50):
+            tr.step_batch(*arguments)
+        kernel = min(kernel, (time.perf_counter() - start) / 50 / num_envs * 1e9)
+    return {
+        "operations_per_step": OPERATIONS,
+        "ns_per_operation": costs,
+        "libm_sincos_ns": libm_sincos,
+        "limit_ns_per_step": limit,
+        "libm_limit_ns_per_step": limit + OPERATIONS["sincos"] * (libm_sincos - costs["sincos"]),
+        "kernel_ns_per_step": kernel,
+        "num_envs": num_envs,
+    }
+
+
+# --- controllers ---------------------------------------------------------------------------------
+
+
+def controller_figures(repeats: int) -> dict[str, dict[str, float]]:
+    """Per baseline policy: batched predict for N = 1024 [us per env] and one scalar step [us]."""
+    from baselines.policies import EIDLQRPolicy, EnergySwingUpPolicy, LQRPolicy, PDPolicy
+
+    figures: dict[str, dict[str, float]] = {}
+    n = 1024
+    for env_id, builders in (
+        (ENV_ID, {"PD": PDPolicy.from_env, "LQR": LQRPolicy.from_env, "EID-LQR": EIDLQRPolicy.from_env}),
+        ("rip_gym/RIPSwingUp-v1", {"swing-up + EID-LQR": EnergySwingUpPolicy.from_env}),
+    ):
+        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", scenario=SCENARIO)
+        batch, _ = venv.reset(seed=0)
+        single = gym.make(env_id, scenario=SCENARIO)
+        observation, _ = single.reset(seed=0)
+        for name, build in builders.items():
+            policy = build(venv)
+            _, state = policy.predict(batch)
+            batched = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                for _ in range(100):
+                    _, state = policy.predict(batch, state)
+                batched.append((time.perf_counter() - start) / 100 / n * 1e6)
+            scalar_policy = build(single)
+            _, state = scalar_policy.predict(observation)
+            scalar = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                for _ in range(5000):
+                    _, state = scalar_policy.predict(observation, state)
+                scalar.append((time.perf_counter() - start) / 5000 * 1e6)
+            figures[name] = {"batched_us_per_env": statistics.median(batched), "scalar_step_us": statistics.median(scalar)}
+    return figures
+
+
+# --- training --------------------------------------------------------------------------------
+
+
+def training_figures(num_envs: int = 8, timesteps: int = 16_384) -> dict[str, dict[str, float]]:
+    """PPO steps/s on RIPTrack at decimation 10 over each VecEnv, and the share of training time
+    spent in ``step_wait`` (the envs)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper
+
+    from agents.vec_env import NativeVecEnv
+
+    class Timed(VecEnvWrapper):
+        def __init__(self, venv: Any) -> None:
+            super().__init__(venv)
+            self.env_seconds = 0.0
+
+        def reset(self) -> Any:
+            return self.venv.reset()
+
+        def step_wait(self) -> Any:
+            start = time.perf_counter()
+            result = self.venv.step_wait()
+            self.env_seconds += time.perf_counter() - start
+            return result
+
+        def step_async(self, actions: np.ndarray) -> None:
+            start = time.perf_counter()
+            self.venv.step_async(actions)
+            self.env_seconds += time.perf_counter() - start
+
+    torch.set_num_threads(1)
+    options = {"scenario": SCENARIO, "decimation": 10, "max_episode_steps": 2000}
+    makers = {
+        "NativeVecEnv": lambda: NativeVecEnv(ENV_ID, num_envs=num_envs, **options),
+        "DummyVecEnv": lambda: DummyVecEnv([lambda: gym.make(ENV_ID, **options)] * num_envs),
+        "SubprocVecEnv": lambda: SubprocVecEnv([lambda: gym.make(ENV_ID, **options)] * num_envs),
+    }
+    figures = {}
+    for name, make in makers.items():
+        env = Timed(make())
+        model = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=10, seed=0, device="cpu")
+        model.learn(2048)  # warm-up: compilation, first rollout
+        env.env_seconds = 0.0
+        start = time.perf_counter()
+        model.learn(timesteps, reset_num_timesteps=False)
+        seconds = time.perf_counter() - start
+        figures[name] = {"steps_per_s": timesteps / seconds, "env_share": env.env_seconds / seconds}
+        env.close()
+    return figures
+
+
+# --- experiments -------------------------------------------------------------------------------
+
+
+def experiment_seconds(module: str, *extra: str) -> float:
+    """Wall time of ``python -m module`` with its defaults, into a scratch folder."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", module, "--out", folder, *extra], check=True,
+                       stdout=subprocess.DEVNULL, cwd=Path(__file__).resolve().parent.parent)
+        return time.perf_counter() - start
+
+
+# --- report ------------------------------------------------------------------------------------
 
 
 def git_revision() -> str:
@@ -85,60 +318,194 @@ def git_revision() -> str:
         return "unknown"
 
 
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(handle.name, path)
+
+
+def markdown(record: dict[str, Any]) -> str:
+    """docs/benchmarks.md from a run's record."""
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Written by `{record['command']}` (git {record['git']}); do not edit by hand.",
+        "",
+        f"Machine: {record['machine']['cpu']}, {record['machine']['cpus']} CPUs; Python "
+        f"{record['machine']['python']}, numpy {record['machine']['numpy']}, gymnasium "
+        f"{record['machine']['gymnasium']}, numba {record['machine']['numba']}. Every process "
+        "single-threaded; each figure is the median of the repeats (envs) or the best of five "
+        "(kernels), and each ratio is against a reference measured in the same run.",
+        "",
+        "## Envs (random actions, autoreset)",
+        "",
+        "| env | env steps/s | reference | reference steps/s | ratio | target |",
+        "|---|---:|---|---:|---:|---:|",
+    ]
+    rates = record["rates"]
+    lines.append(
+        f"| `RIPTrack-v1` ({SCENARIO}), `gym.make` | {rates['rip']:,.0f} | `Pendulum-v1` | "
+        f"{rates['pendulum']:,.0f} | {record['ratios']['single']:.2f}x | >= {TARGETS['single_vs_pendulum']}x |"
+    )
+    for n in record["config"]["num_envs"]:
+        lines.append(
+            f"| `RIPTrack-v1` ({SCENARIO}) vector, N = {n} | {rates[f'rip_vec_{n}']:,.0f} | `CartPole-v1` "
+            f"vector | {rates[f'cartpole_vec_{n}']:,.0f} | {record['ratios'][f'vector_{n}']:.2f}x | "
+            f">= {TARGETS['vector_vs_cartpole']}x |"
+        )
+    limit = record["limit"]
+    cartpole = rates.get(f"cartpole_vec_{limit['num_envs']}")
+    lines += [
+        "",
+        "## The arithmetic limit of one env step",
+        "",
+        "Operations per env step of the transition (1 kHz, one RK4 step; counted in "
+        "`rip_gym/_transition.py` and `rip_gym/dynamics.py`) and this machine's measured time per "
+        f"operation in a vectorized loop over {limit['num_envs']} contiguous elements:",
+        "",
+        "| operation | per env step | ns each | ns per env step |",
+        "|---|---:|---:|---:|",
+    ]
+    for kind, count in limit["operations_per_step"].items():
+        cost = limit["ns_per_operation"][kind]
+        lines.append(f"| {kind} | {count} | {cost:.3f} | {count * cost:.1f} |")
+    lines += [
+        f"| **sum: the arithmetic limit** | | | **{limit['limit_ns_per_step']:.1f}** |",
+        "",
+        f"The compiled transition (`rip_gym._transition.step_batch`, N = {limit['num_envs']}) takes "
+        f"**{limit['kernel_ns_per_step']:.1f} ns** per env step, "
+        f"{limit['kernel_ns_per_step'] / limit['limit_ns_per_step']:.1f}x the limit. With libm's sine "
+        f"and cosine ({limit['libm_sincos_ns']:.1f} ns a pair, not vectorizable) the limit alone would "
+        f"be {limit['libm_limit_ns_per_step']:.1f} ns."
+        + (f" CartPole's vector env at this N takes {1e9 / cartpole:.1f} ns per env step, everything included "
+           "(measured above)." if cartpole else ""),
+    ]
+    if record.get("controllers"):
+        lines += [
+            "",
+            "## Baseline controllers",
+            "",
+            "| policy | batched predict, N = 1024 [us per env] | target | scalar step [us] | target |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for name, figure in record["controllers"].items():
+            lines.append(
+                f"| {name} | {figure['batched_us_per_env']:.3f} | <= {TARGETS['batched_predict_us_per_env']} | "
+                f"{figure['scalar_step_us']:.2f} | <= {TARGETS['scalar_step_us']:.0f} |"
+            )
+    if record.get("training"):
+        lines += [
+            "",
+            "## PPO training (stable-baselines3, 8 envs, `RIPTrack-v1` at decimation 10)",
+            "",
+            "| VecEnv | PPO steps/s | share of training time in the env |",
+            "|---|---:|---:|",
+        ]
+        for name, figure in record["training"].items():
+            lines.append(f"| `{name}` | {figure['steps_per_s']:,.0f} | {100 * figure['env_share']:.0f} % |")
+    if record.get("experiments"):
+        lines += ["", "## Experiments with their defaults", "", "| command | wall time [s] | target [s] |", "|---|---:|---:|"]
+        for name, seconds in record["experiments"].items():
+            lines.append(f"| `python -m experiments.{name}` | {seconds:.1f} | <= {TARGETS[name + '_s']:.0f} |")
+    lines += ["", "## Targets", ""]
+    for name, verdict in record["verdicts"].items():
+        lines.append(f"- {name}: {verdict}")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=1.0, help="duration of one measurement [s]")
+    parser.add_argument("--seconds", type=float, default=1.0, help="duration of one env measurement [s]")
     parser.add_argument("--repeats", type=int, default=5, help="measurements per env (median)")
-    parser.add_argument("--num-envs", type=int, default=1024, help="sub-envs of the vector envs")
+    parser.add_argument("--num-envs", type=int, nargs="+", default=[1024, 8192], help="sub-envs of the vector envs")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    parser.add_argument("--markdown", type=Path, default=None, help="write the report here (docs/benchmarks.md)")
+    parser.add_argument("--skip-training", action="store_true", help="leave out the PPO training figures")
+    parser.add_argument("--skip-experiments", action="store_true", help="leave out table2 and compare")
     args = parser.parse_args(argv)
-    if args.seconds <= 0 or args.repeats < 1 or args.num_envs < 1:
+    if args.seconds <= 0 or args.repeats < 1 or min(args.num_envs) < 1:
         parser.error(
             f"--seconds must be > 0, --repeats >= 1 and --num-envs >= 1; got {args.seconds}, "
             f"{args.repeats}, {args.num_envs}"
         )
 
-    rates: dict[str, list[float]] = {key: [] for key in ("rip", "pendulum", "rip_vec", "cartpole_vec")}
+    keys = ["rip", "pendulum"] + [f"{side}_{n}" for n in args.num_envs for side in ("rip_vec", "cartpole_vec")]
+    rates: dict[str, list[float]] = {key: [] for key in keys}
     for _ in range(args.repeats):  # interleaved, so drifts in machine load hit both sides
-        rates["rip"].append(single_env_rate("rip_gym/RIPTrack-v1", args.seconds))
+        rates["rip"].append(single_env_rate(ENV_ID, args.seconds, scenario=SCENARIO))
         rates["pendulum"].append(single_env_rate("Pendulum-v1", args.seconds))
-        rates["rip_vec"].append(vector_env_rate("rip_gym/RIPTrack-v1", args.num_envs, args.seconds))
-        rates["cartpole_vec"].append(vector_env_rate("CartPole-v1", args.num_envs, args.seconds))
+        for n in args.num_envs:
+            rates[f"rip_vec_{n}"].append(vector_env_rate(ENV_ID, n, args.seconds, scenario=SCENARIO))
+            rates[f"cartpole_vec_{n}"].append(vector_env_rate("CartPole-v1", n, args.seconds))
     median = {key: statistics.median(values) for key, values in rates.items()}
-    ratios = {
-        "single": median["rip"] / median["pendulum"],
-        "vector": median["rip_vec"] / median["cartpole_vec"],
+    ratios = {"single": median["rip"] / median["pendulum"]}
+    ratios.update({f"vector_{n}": median[f"rip_vec_{n}"] / median[f"cartpole_vec_{n}"] for n in args.num_envs})
+    record: dict[str, Any] = {
+        "rates": median,
+        "ratios": ratios,
+        "limit": arithmetic_limit(max(args.num_envs)),
+        "controllers": controller_figures(3),
+        "training": None if args.skip_training else training_figures(),
+        "experiments": None if args.skip_experiments else {
+            "table2": experiment_seconds("experiments.table2"),
+            "compare": experiment_seconds("experiments.compare", "--workers", "2"),
+        },
+        "targets": TARGETS,
+        "config": {key: (str(value) if isinstance(value, Path) else value) for key, value in vars(args).items()},
+        "git": git_revision(),
+        "command": "python benchmarks/speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "machine": {"cpu": _cpu_name(), "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "numpy": np.__version__, "gymnasium": gym.__version__, "numba": numba.__version__},
     }
+    verdicts = {}
 
-    print(f"rip_gym {rip_gym.__version__} @ {git_revision()}, Python {platform.python_version()},"
-          f" numpy {np.__version__}, gymnasium {gym.__version__}, numba {numba.__version__},"
-          f" {os.cpu_count()} CPUs, single-threaded")
-    print(f"median of {args.repeats} x {args.seconds:g} s, random actions")
+    def judge(name: str, value: float, target: float, at_least: bool) -> None:
+        met = value >= target if at_least else value <= target
+        verdicts[name] = f"{value:.3g} ({'>=' if at_least else '<='} {target:g}) {'met' if met else 'NOT MET'}"
+
+    judge("single env / Pendulum-v1", ratios["single"], TARGETS["single_vs_pendulum"], True)
+    for n in args.num_envs:
+        judge(f"vector env / CartPole vector, N = {n}", ratios[f"vector_{n}"], TARGETS["vector_vs_cartpole"], True)
+    for name, figure in record["controllers"].items():
+        judge(f"{name} batched predict [us per env]", figure["batched_us_per_env"], TARGETS["batched_predict_us_per_env"], False)
+        judge(f"{name} scalar step [us]", figure["scalar_step_us"], TARGETS["scalar_step_us"], False)
+    for name, seconds in (record["experiments"] or {}).items():
+        judge(f"experiments.{name} [s]", seconds, TARGETS[name + "_s"], False)
+    record["verdicts"] = verdicts
+
+    print(f"rip_gym {rip_gym.__version__} @ {record['git']}, Python {platform.python_version()}, numpy "
+          f"{np.__version__}, gymnasium {gym.__version__}, numba {numba.__version__}, {os.cpu_count()} CPUs")
     print(f"{'env':<46}{'env steps/s':>14}")
     print(f"{'rip_gym/RIPTrack-v1 (gym.make)':<46}{median['rip']:>14,.0f}")
     print(f"{'Pendulum-v1 (gym.make)':<46}{median['pendulum']:>14,.0f}")
-    print(f"{f'rip_gym/RIPTrack-v1 vector, N = {args.num_envs}':<46}{median['rip_vec']:>14,.0f}")
-    print(f"{f'CartPole-v1 vector, N = {args.num_envs}':<46}{median['cartpole_vec']:>14,.0f}")
-    failed = False
-    for name, ratio in ratios.items():
-        verdict = "ok" if ratio >= FLOORS[name] else "BELOW FLOOR"
-        failed |= ratio < FLOORS[name]
-        reference = "Pendulum-v1" if name == "single" else "CartPole vector"
-        print(f"ratio {name}: {ratio:.2f}x {reference} (floor {FLOORS[name]}x) {verdict}")
+    for n in args.num_envs:
+        print(f"{f'rip_gym/RIPTrack-v1 vector, N = {n}':<46}{median[f'rip_vec_{n}']:>14,.0f}")
+        print(f"{f'CartPole-v1 vector, N = {n}':<46}{median[f'cartpole_vec_{n}']:>14,.0f}")
+    limit = record["limit"]
+    print(f"transition: {limit['kernel_ns_per_step']:.1f} ns per env step; arithmetic limit "
+          f"{limit['limit_ns_per_step']:.1f} ns (libm sin/cos: {limit['libm_limit_ns_per_step']:.1f} ns)")
+    for name, verdict in verdicts.items():
+        print(f"{name}: {verdict}")
+    if record["training"]:
+        for name, figure in record["training"].items():
+            print(f"PPO on {name}: {figure['steps_per_s']:,.0f} steps/s, {100 * figure['env_share']:.0f} % in the env")
 
     if args.json is not None:
-        record = {
-            "rates": median,
-            "ratios": ratios,
-            "floors": FLOORS,
-            "config": vars(args) | {"json": str(args.json)},
-            "git": git_revision(),
-        }
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=args.json.parent, delete=False, suffix=".tmp") as handle:
-            json.dump(record, handle, indent=2)
-        os.replace(handle.name, args.json)
-    return 1 if failed else 0
+        _atomic_write(args.json, json.dumps(record, indent=2))
+    if args.markdown is not None:
+        _atomic_write(args.markdown, markdown(record))
+    return 0 if all("NOT MET" not in verdict for verdict in verdicts.values()) else 1
 
 
 if __name__ == "__main__":

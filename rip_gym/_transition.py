@@ -167,74 +167,43 @@ def coefficient_table(params: np.ndarray) -> np.ndarray:
 
 
 @_inline
-def _tracking_start(estimator: np.ndarray, episode: np.ndarray, cfg: np.ndarray, i: int) -> tuple[float, float]:
-    """(time, tracking start t0) of episode ``i``: t0 is set to the time at the catch."""
-    time = episode[i, EPISODE_STEPS] * (cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION])
-    t0 = episode[i, EPISODE_TRACKING_START]
-    caught = math.isnan(t0) & (abs(_wrap(estimator[i, 1])) <= cfg[CFG_CATCH_ANGLE])
+def _tracking_start(
+    steps: float, t0: float, alpha_measured: float, control_dt: float, catch_angle: float
+) -> tuple[float, float]:
+    """(time, tracking start t0) of an episode after ``steps`` control steps: t0 is set to the
+    time at the catch (the first sample with the measured pendulum within the catch angle)."""
+    time = steps * control_dt
+    caught = math.isnan(t0) & (abs(_wrap(alpha_measured)) <= catch_angle)
     return time, (time if caught else t0)
 
 
 @_inline
-def _row(
-    states: np.ndarray,
-    estimator: np.ndarray,
-    episode: np.ndarray,
-    commands: np.ndarray,
-    cfg: np.ndarray,
-    observations: np.ndarray,
-    out: np.ndarray,
-    i: int,
+def _outputs(
+    th: float,
+    al: float,
     t0: float,
+    action: float,
+    failed: float,
     sin_phase: float,
     cos_phase: float,
-    sin_seen: float,
-    cos_seen: float,
-) -> None:
-    """Reference, errors, reward, termination and observation of episode ``i`` at its current
-    state and time, written to ``episode``, ``out`` and ``observations``, given its tracking
-    start ``t0`` (:func:`_tracking_start`), the sine and cosine of the reference phase
-    ``frequency (time - t0)`` (of 0 before the catch) and of the observed pendulum angle.
-    ``out``'s voltage and physics-error columns are read."""
-    th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+    amplitude: float,
+    frequency: float,
+    voltage_penalty: float,
+    fall_angle: float,
+    arm_limit: float,
+) -> tuple[float, float, float, float, float, float, float]:
+    """(theta_d, omega_d, accel_d, e_theta, e_alpha, reward, terminated) of an episode at its
+    state (``th``, ``al``), given its tracking start ``t0`` and the sine and cosine of the
+    reference phase ``frequency (time - t0)``."""
     tracking = not math.isnan(t0)
-    amplitude, frequency = cfg[CFG_AMPLITUDE], cfg[CFG_FREQUENCY]
     theta_d = amplitude * sin_phase if tracking else 0.0
     omega_d = amplitude * frequency * cos_phase if tracking else 0.0
     accel_d = -frequency * frequency * theta_d if tracking else 0.0
     error_theta = theta_d - th
     error_alpha = _wrap(al)
-    action = commands[i, 1]
-    reward = -(error_theta * error_theta + error_alpha * error_alpha)
-    reward -= cfg[CFG_VOLTAGE_PENALTY] * action * action
-    fallen = abs(error_alpha) > cfg[CFG_FALL_ANGLE]
-    out_of_range = abs(th) > cfg[CFG_ARM_LIMIT]
-    failed = out[i, OUT_PHYSICS_ERROR] > 0.0
-    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
-
-    episode[i, EPISODE_TRACKING_START] = t0
-    out[i, 0], out[i, 1], out[i, 2], out[i, 3] = th, al, om, be
-    out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
-    out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
-    out[i, 10], out[i, 11] = error_theta, error_alpha
-    out[i, OUT_REWARD] = reward
-    out[i, OUT_TERMINATED] = 1.0 if fallen | out_of_range | failed else 0.0
-    out[i, OUT_TRACKING_START] = t0
-    observations[i, 0] = th if state_seen else estimator[i, 0]
-    observations[i, 1] = sin_seen
-    observations[i, 2] = cos_seen
-    observations[i, 3] = om if state_seen else estimator[i, 2]
-    observations[i, 4] = be if state_seen else estimator[i, 3]
-    observations[i, 5], observations[i, 6], observations[i, 7] = theta_d, omega_d, accel_d
-
-
-@_inline
-def _angles(
-    states: np.ndarray, estimator: np.ndarray, cfg: np.ndarray, i: int, time: float, t0: float
-) -> tuple[float, float]:
-    """(reference phase, observed pendulum angle) of episode ``i``."""
-    phase = cfg[CFG_FREQUENCY] * (time - t0) if not math.isnan(t0) else 0.0
-    return phase, (states[i, 1] if cfg[CFG_STATE_OBSERVATION] > 0.0 else estimator[i, 1])
+    reward = -(error_theta * error_theta + error_alpha * error_alpha) - voltage_penalty * action * action
+    terminated = (abs(error_alpha) > fall_angle) | (abs(th) > arm_limit) | (failed > 0.0)
+    return theta_d, omega_d, accel_d, error_theta, error_alpha, reward, (1.0 if terminated else 0.0)
 
 
 @_jit
@@ -248,41 +217,54 @@ def _finish(
     observations: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Catch, reference, errors, reward, termination and observation (:func:`_row`) of the
-    episodes ``indices``."""
-    for i in indices:
-        time, t0 = _tracking_start(estimator, episode, cfg, i)
-        phase, alpha_seen = _angles(states, estimator, cfg, i, time, t0)
-        sin_phase, cos_phase = _sincos(phase)
-        sin_seen, cos_seen = _sincos(alpha_seen)
-        _row(states, estimator, episode, commands, cfg, observations, out, i, t0, sin_phase, cos_phase,
-             sin_seen, cos_seen)
+    """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
+    at their current state and time, written to ``episode``, ``out`` and ``observations``;
+    ``out``'s voltage and physics-error columns are read.
 
-
-@_jit
-def _finish_all(
-    states: np.ndarray,
-    estimator: np.ndarray,
-    episode: np.ndarray,
-    commands: np.ndarray,
-    cfg: np.ndarray,
-    observations: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """:func:`_finish` of every episode, the same values; its sines and cosines in a loop over
-    contiguous columns, which the compiler vectorizes."""
-    n = states.shape[0]
-    tracking_start, phase, alpha_seen = np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        time, tracking_start[i] = _tracking_start(estimator, episode, cfg, i)
-        phase[i], alpha_seen[i] = _angles(states, estimator, cfg, i, time, tracking_start[i])
+    Batch-first, like :func:`_advance`: each loop over the episodes reads and writes contiguous
+    columns and calls only scalar helpers, so that the compiler vectorizes it.
+    """
+    n = indices.shape[0]
+    control_dt = cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION]
+    catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
+    voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
+    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
+    th, al, steps = np.empty(n), np.empty(n), np.empty(n)
+    t0, alpha_measured, action, failed = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        i = indices[k]
+        th[k], al[k] = states[i, 0], states[i, 1]
+        steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
+        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
     sin_phase, cos_phase, sin_seen, cos_seen = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        sin_phase[i], cos_phase[i] = _sincos(phase[i])
-        sin_seen[i], cos_seen[i] = _sincos(alpha_seen[i])
-    for i in range(n):
-        _row(states, estimator, episode, commands, cfg, observations, out, i, tracking_start[i],
-             sin_phase[i], cos_phase[i], sin_seen[i], cos_seen[i])
+    for k in range(n):
+        time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
+        t0[k] = start
+        sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
+        sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
+    theta_d, omega_d, accel_d = np.empty(n), np.empty(n), np.empty(n)
+    error_theta, error_alpha, reward, terminated = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
+            th[k], al[k], t0[k], action[k], failed[k], sin_phase[k], cos_phase[k], amplitude, frequency,
+            voltage_penalty, fall_angle, arm_limit,
+        )
+    for k in range(n):
+        i = indices[k]
+        episode[i, EPISODE_TRACKING_START] = t0[k]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+        out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+        out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
+        out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
+        out[i, OUT_REWARD] = reward[k]
+        out[i, OUT_TERMINATED] = terminated[k]
+        out[i, OUT_TRACKING_START] = t0[k]
+        observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
+        observations[i, 1] = sin_seen[k]
+        observations[i, 2] = cos_seen[k]
+        observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
+        observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
+        observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
 
 
 @_jit
@@ -320,7 +302,7 @@ def step_batch(
     and reports ``physics_error`` (and terminates).
     """
     _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
-    _finish_all(states, estimator, episode, commands, cfg, observations, out)
+    _finish(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, observations, out)
 
 
 @_jit

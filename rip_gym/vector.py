@@ -102,6 +102,10 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._noise = np.zeros((n, decimation, 2))
         self._rngs: list[np.random.Generator] = []
         self._first_noise: np.ndarray | None = None
+        self._phases: dict[str, np.ndarray] | None = None
+        self._fixed_params_info: dict[str, np.ndarray] | None = None
+        self._params_overridden = False  # a reset with options["params"]: sub-envs' plants differ
+        self._every_env = np.ones(n, dtype=bool)
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
@@ -259,6 +263,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         first_noise = self._first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
+        self._params_overridden |= "params" in options
         has_disturbances = self._disturbances.shape[1] > 0
         if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
             # What draw_episode draws for such a plant (the start state only), for all at once:
@@ -300,31 +305,56 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _info(self, out: np.ndarray) -> dict[str, Any]:
         tracking_start = out[:, tr.OUT_TRACKING_START].copy()
+        swinging = np.isnan(tracking_start)
+        if self._phases is None:  # read-only arrays, shared between steps
+            self._phases = {
+                name: _read_only(np.full(self.num_envs, name)) for name in ("swing_up", "tracking")
+            }
+            self._every_env = _read_only(np.ones(self.num_envs, dtype=bool))
+        if not swinging.any():
+            phase = self._phases["tracking"]
+        elif swinging.all():
+            phase = self._phases["swing_up"]
+        else:
+            phase = np.where(swinging, "swing_up", "tracking")
         info: dict[str, Any] = {
             "state": out[:, tr.OUT_STATE],
             "measurement": out[:, tr.OUT_MEASUREMENT],
             "voltage": out[:, tr.OUT_VOLTAGE],
             "reference": out[:, tr.OUT_REFERENCE],
             "tracking_error": out[:, tr.OUT_TRACKING_ERROR],
-            "phase": np.where(np.isnan(tracking_start), "swing_up", "tracking"),
+            "phase": phase,
             "tracking_start": tracking_start,
             "time": self._episode[:, tr.EPISODE_STEPS] * self.dt,
             "physics_error": out[:, tr.OUT_PHYSICS_ERROR] > 0.0,
         }
-        every_env = np.ones(self.num_envs, dtype=bool)  # one mask object serves every key
         for key in list(info):
-            info[f"_{key}"] = every_env
+            info[f"_{key}"] = self._every_env
         return info
 
     def _params_info(self, indices: np.ndarray) -> dict[str, Any]:
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[indices] = True
-        # Gymnasium's convention: entries outside the mask hold the default value (0)
-        table = np.zeros((len(PARAM_NAMES), self.num_envs))
-        table[:, indices] = self._param_array[indices].T
+        fixed = None if self._params_overridden else self.config.fixed_plant_array
+        if fixed is not None and self._fixed_params_info is not None:
+            return {"params": dict(self._fixed_params_info), "_params": mask}
+        if fixed is not None:
+            # every sub-env has the same plant, in every episode: read-only columns, built once
+            table = np.repeat(fixed[:, None], self.num_envs, axis=1)
+        else:
+            # Gymnasium's convention: entries outside the mask hold the default value (0)
+            table = np.zeros((len(PARAM_NAMES), self.num_envs))
+            table[:, indices] = self._param_array[indices].T
         columns = {name: table[k] for k, name in enumerate(PARAM_NAMES)}
         columns["encoder_counts"] = columns["encoder_counts"].astype(np.int64)
+        if fixed is not None:
+            self._fixed_params_info = {name: _read_only(column) for name, column in columns.items()}
         return {"params": columns, "_params": mask}
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 class RIPTrackVectorEnv(RotaryPendulumVectorEnv):

@@ -516,3 +516,19 @@ def test_vector_env_exported_from_package() -> None:
         module, name = gym.spec(env_id).vector_entry_point.split(":")
         assert getattr(__import__(module, fromlist=[name]), name) is vector_class
     assert rip_gym.__version__
+
+
+def test_params_info_follows_overrides_and_resets() -> None:
+    """info["params"] at a reset holds each reset sub-env's plant (the fixed plant is cached; a
+    reset with options["params"] and the resets after it report their own plants)."""
+    nominal = rip_gym.QubeServo2Params()
+    envs = gym.make_vec(TRACK_ID, num_envs=3, vectorization_mode="vector_entry_point", scenario="nominal")
+    _, info = envs.reset(seed=0)
+    np.testing.assert_array_equal(info["params"]["arm_length"], [nominal.arm_length] * 3)
+    _, info = envs.reset(seed=0, options={"params": {"arm_length": 0.1}})
+    np.testing.assert_array_equal(info["params"]["arm_length"], [0.1] * 3)
+    _, info = envs.reset(options={"reset_mask": np.array([True, False, False])})
+    assert info["_params"].tolist() == [True, False, False]
+    assert info["params"]["arm_length"][0] == nominal.arm_length
+    with pytest.raises(ValueError):
+        info["phase"][0] = "x"  # shared between steps: read-only
