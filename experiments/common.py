@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numba
 import numpy as np
 
 from rip_gym._atomic import atomic_write
@@ -143,11 +144,52 @@ def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int) 
     if workers <= 1 or len(jobs) <= 1:
         return [function(job) for job in jobs]
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    import threading
+    from concurrent.futures import Future, ProcessPoolExecutor
+
+    # This process works too (it has imported everything already, while a fresh worker spends
+    # seconds on its imports): ``workers - 1`` pool processes and this one take the jobs in order.
+    results: list[Any] = [None] * len(jobs)
+    pending = list(range(len(jobs)))
+    lock = threading.Lock()
+    errors: list[BaseException] = []
+
+    def next_job() -> int | None:
+        with lock:
+            return pending.pop(0) if pending and not errors else None
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        return list(pool.map(function, jobs))
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool:
+        in_flight: list[Future[Any]] = []
+
+        def submit() -> None:
+            index = next_job()
+            if index is not None:
+                future = pool.submit(function, jobs[index])
+                future.add_done_callback(lambda done, index=index: finished(index, done))
+                in_flight.append(future)
+
+        def finished(index: int, future: Future[Any]) -> None:
+            error = future.exception()
+            if error is not None:
+                errors.append(error)
+            else:
+                results[index] = future.result()
+                submit()
+
+        for _ in range(min(workers, len(jobs)) - 1):
+            submit()
+        while (index := next_job()) is not None:
+            results[index] = function(jobs[index])
+        while any(not future.done() for future in list(in_flight)):
+            for future in list(in_flight):
+                try:
+                    future.result()
+                except BaseException:  # noqa: BLE001 - raised below, after the pool has stopped
+                    pass
+    if errors:
+        raise errors[0]
+    return results
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
@@ -426,6 +468,47 @@ class Rollout:
         return {name: values[valid, column] for name, values in self.traces.items()}
 
 
+@numba.njit(cache=True, nogil=True)
+def _accumulate(
+    active: np.ndarray,
+    theta: np.ndarray,
+    error: np.ndarray,
+    env_tracking_start: np.ndarray,
+    time: np.ndarray,
+    settle_time: float,
+    caught: np.ndarray,
+    tracking_start: np.ndarray,
+    squared: np.ndarray,
+    samples: np.ndarray,
+    max_alpha: np.ndarray,
+    max_theta: np.ndarray,
+    settled_squared: np.ndarray,
+    settled: np.ndarray,
+    tracking: np.ndarray,
+) -> None:
+    """:func:`rollout`'s bookkeeping of one sample, in place: a sub-env still in its episode is
+    tracking from its catch on (the env's ``tracking_start`` is set: its ``phase`` is
+    "tracking"); its squared errors add to the ASE sums (and, ``settle_time`` [s] after its
+    catch, to the settled sums; NaN: none), and the largest |theta| and tracking |alpha| are
+    kept."""
+    for i in range(active.shape[0]):
+        tracking[i] = active[i] and not math.isnan(env_tracking_start[i])
+        if active[i]:
+            max_theta[i] = max(max_theta[i], abs(theta[i]))
+        if not tracking[i]:
+            continue
+        term = error[i, 0] ** 2 + error[i, 1] ** 2
+        squared[i] += term
+        samples[i] += 1
+        max_alpha[i] = max(max_alpha[i], abs(error[i, 1]))
+        if not caught[i]:
+            caught[i] = True
+            tracking_start[i] = env_tracking_start[i]
+        if not math.isnan(settle_time) and time[i] - tracking_start[i] >= settle_time - 1e-9:
+            settled_squared[i] += term
+            settled[i] += 1
+
+
 def rollout(
     env: Any,
     controllers: Sequence[Controller],
@@ -491,22 +574,16 @@ def rollout(
     d_f = np.full(n, np.nan)
     memories: list[Any] = [None] * len(controllers)
 
+    tracking = np.zeros(n, dtype=bool)
+    settle = math.nan if settle_time is None else float(settle_time)
+
     def book(k: int, info: Mapping[str, Any]) -> None:
         error = info["tracking_error"]
-        np.maximum(max_theta, np.where(active, np.abs(info["state"][:, 0]), 0.0), out=max_theta)
-        tracking = (info["phase"] == "tracking") & active
-        if tracking.any():
-            squared[tracking] += error[tracking, 0] ** 2 + error[tracking, 1] ** 2
-            samples[tracking] += 1
-            np.maximum(max_alpha, np.where(tracking, np.abs(error[:, 1]), 0.0), out=max_alpha)
-            new = tracking & ~caught
-            if new.any():
-                caught[new] = True
-                tracking_start[new] = info["tracking_start"][new]
-            if settle_time is not None:
-                late = tracking & (info["time"] - tracking_start >= settle_time - 1e-9)
-                settled_squared[late] += error[late, 0] ** 2 + error[late, 1] ** 2
-                settled[late] += 1
+        _accumulate(
+            active, np.ascontiguousarray(info["state"][:, 0]), np.ascontiguousarray(error),
+            info["tracking_start"], info["time"], settle, caught, tracking_start, squared, samples,
+            max_alpha, max_theta, settled_squared, settled, tracking,
+        )
         if record.size:  # rows past their episode's end are blanked after the loop
             traces["time"][k] = info["time"][record]
             traces["theta"][k] = info["state"][record, 0]

@@ -400,8 +400,8 @@ class Args:
     """directory of the trained agents and the tuned EID-LQR"""
     trace_scenario: str = "uncertain"
     """scenario of the trajectory figure (the first compared one if absent)"""
-    workers: int = 1
-    """processes evaluating cells in parallel"""
+    workers: int = 2
+    """processes evaluating cells in parallel (this one and workers - 1 more)"""
     figures: bool = True
     """write the figures"""
     def validate(self) -> None:

@@ -422,6 +422,9 @@ class Job:
     params: rip_gym.QubeServo2Params | None = None
     """The env's parameters (the plant before the scenario's effects, and what the controllers are
     designed on); None for the nominal QUBE-Servo 2."""
+    figures: str | None = None
+    """Folder the job writes each case's figure to (``case<key>_seed<first seed>.png``, drawn in
+    the worker, beside the other jobs); None: no figures."""
 
 
 @dataclass
@@ -499,6 +502,17 @@ def run_job(job: Job) -> JobResult:
         settle_time=SETTLE_TIME,
     )
     env.close()
+    if job.figures is not None:
+        for key, case_rows in rows.items():
+            figure = case_figure(
+                result.trace(case_rows.start),
+                f"Case {key}: {CASE_NAMES[key]}, seed {job.seeds[0]}",
+                eid=key in ("3", "4", "4u", "3d"),
+            )
+            atomic_save_figure(figure, Path(job.figures) / f"case{key}_seed{job.seeds[0]}.png", dpi=110)
+            import matplotlib.pyplot as plt
+
+            plt.close(figure)
     return JobResult(result, rows, notes)
 
 
@@ -526,14 +540,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         for seed in seeds
     )
 
-    # --- roll-outs: three jobs (cases 1-3 [with 2d, 3d] / case 4, one policy per seed / case
-    # 4u), in parallel
-    first = ("1", "2", "3") + (DAMPED_DESIGN_CASES if damped else ())
+    # --- roll-outs: four jobs (case 4, one policy per seed / cases 1-3 / 2d, 3d / case 4u), in
+    # parallel, the longest first; each writes its cases' figures
     after = args.after_catch
+    figures = str(out)
     jobs = [
-        Job(first, scenario, seeds, steps, start_state, after),
-        Job(("4",), scenario, seeds, steps, start_state, after, case4_models),
-        Job(("4u",), uncertain, seeds, steps, start_state, after),
+        Job(("4",), scenario, seeds, steps, start_state, after, case4_models, figures=figures),
+        Job(("1", "2", "3"), scenario, seeds, steps, start_state, after, figures=figures),
+        *([Job(DAMPED_DESIGN_CASES, scenario, seeds, steps, start_state, after, figures=figures)] if damped else []),
+        Job(("4u",), uncertain, seeds, steps, start_state, after, figures=figures),
     ]
     job_results = map_jobs(run_job, jobs, args.workers)
     where = {key: (job.rollout, rows) for job in job_results for key, rows in job.rows.items()}
@@ -609,14 +624,6 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     notes_text = "\n## Notes\n\n" + "".join(f"- {note}\n" for note in notes) if notes else ""
     atomic_write_text(out / "table2.md", header + table + legend + notes_text)
-    for key in cases:
-        result, rows = where[key]
-        figure = case_figure(
-            result.trace(rows.start),
-            f"Case {key}: {CASE_NAMES[key]}, seed {seeds[0]}",
-            eid=key in ("3", "4", "4u", "3d"),
-        )
-        atomic_save_figure(figure, out / f"case{key}_seed{seeds[0]}.png", dpi=110)
 
     print(table)
     for note in notes:

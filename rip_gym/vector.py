@@ -168,8 +168,9 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._pending_volts[:, 0].copy(),
                 np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1),
             )
-        commands = np.stack([commanded, normalized], axis=1)
-        resetting = np.flatnonzero(self._needs_reset)
+        commands = np.empty((self.num_envs, 2))
+        commands[:, 0], commands[:, 1] = commanded, normalized
+        resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else _NO_INDICES
         noise = self._draw_step_noise()
         observations = np.empty((self.num_envs, tr.OBSERVATION_SIZE), dtype=np.float32)
         out = np.empty((self.num_envs, tr.OUT_SIZE))
@@ -350,6 +351,9 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if fixed is not None:
             self._fixed_params_info = {name: _read_only(column) for name, column in columns.items()}
         return {"params": columns, "_params": mask}
+
+
+_NO_INDICES = np.zeros(0, dtype=np.int64)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
