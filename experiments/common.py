@@ -151,42 +151,52 @@ def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int) 
     # seconds on its imports): ``workers - 1`` pool processes and this one take the jobs in order.
     results: list[Any] = [None] * len(jobs)
     pending = list(range(len(jobs)))
-    lock = threading.Lock()
+    condition = threading.Condition()
+    running = [0]  # jobs taken and not finished
     errors: list[BaseException] = []
 
-    def next_job() -> int | None:
-        with lock:
-            return pending.pop(0) if pending and not errors else None
+    def take() -> int | None:
+        with condition:
+            if not pending or errors:
+                return None
+            running[0] += 1
+            return pending.pop(0)
+
+    def finish(index: int, value: Any = None, error: BaseException | None = None) -> None:
+        with condition:
+            if error is None:
+                results[index] = value
+            else:
+                errors.append(error)
+            running[0] -= 1
+            condition.notify_all()
 
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool:
-        in_flight: list[Future[Any]] = []
 
         def submit() -> None:
-            index = next_job()
+            index = take()
             if index is not None:
-                future = pool.submit(function, jobs[index])
-                future.add_done_callback(lambda done, index=index: finished(index, done))
-                in_flight.append(future)
+                pool.submit(function, jobs[index]).add_done_callback(
+                    lambda future, index=index: collect(index, future)
+                )
 
-        def finished(index: int, future: Future[Any]) -> None:
+        def collect(index: int, future: Future[Any]) -> None:
+            submit()  # the next job first, so that ``running`` never drops to 0 in between
             error = future.exception()
-            if error is not None:
-                errors.append(error)
-            else:
-                results[index] = future.result()
-                submit()
+            finish(index, None if error is not None else future.result(), error)
 
         for _ in range(min(workers, len(jobs)) - 1):
             submit()
-        while (index := next_job()) is not None:
-            results[index] = function(jobs[index])
-        while any(not future.done() for future in list(in_flight)):
-            for future in list(in_flight):
-                try:
-                    future.result()
-                except BaseException:  # noqa: BLE001 - raised below, after the pool has stopped
-                    pass
+        while (index := take()) is not None:
+            try:
+                value = function(jobs[index])
+            except Exception as error:  # re-raised below, once the pool's jobs have ended
+                finish(index, error=error)
+            else:
+                finish(index, value)
+        with condition:
+            condition.wait_for(lambda: running[0] == 0)
     if errors:
         raise errors[0]
     return results

@@ -101,6 +101,7 @@ LEARNED = {
     "residual_ppo": "PPO residual on EID-LQR",
     "residual_sac_tuned": "SAC residual on tuned EID-LQR",
     "residual_ppo_tuned": "PPO residual on tuned EID-LQR",
+    "residual_ppo_informed": "PPO residual known to tuned EID-LQR's EID",
 }
 SWING_UP_MODEL_BASED = {"swingup_eid_lqr": "energy swing-up + EID-LQR"}
 SWING_UP_LEARNED = {
@@ -116,7 +117,7 @@ TASK_POLICIES = {
 
 DEFAULT_POLICIES = (
     "pd", "lqr", "eid_lqr", "eid_lqr_tuned", "ppo", "sac", "td3", "residual_sac", "residual_td3",
-    "residual_ppo", "residual_ppo_tuned",
+    "residual_ppo", "residual_ppo_tuned", "residual_ppo_informed",
 )
 DEFAULT_SCENARIOS = ("ideal", "nominal", "uncertain", "impulse", "noisy", "stress", "ood")
 TUNED_CONTROLLER_FILE = "controller.json"
@@ -384,7 +385,7 @@ class Args:
 
     policies: str = ""
     """comma-separated policy names; default: pd, lqr, eid_lqr, eid_lqr_tuned, ppo, sac, td3,
-    residual_sac, residual_td3, residual_ppo, residual_ppo_tuned (--task swingup: swingup_eid_lqr,
+    residual_sac, residual_td3, residual_ppo, residual_ppo_tuned, residual_ppo_informed (--task swingup: swingup_eid_lqr,
     sac_swingup, residual_sac_swingup)"""
     task: str = "track"
     """track: RIPTrack-v1, 20 s from near upright; swingup: RIPSwingUp-v1, 30 s from hanging"""

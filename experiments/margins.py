@@ -841,10 +841,10 @@ def margins_figure(effects: dict[str, dict[str, Any]], controllers: Sequence[str
     axis = figure.subplots()
     colours = {"pd": "tab:blue", "lqr": "tab:orange", "eid_lqr": "tab:green", "ppo": "tab:red",
                "sac": "tab:purple", "td3": "tab:brown", "residual_sac": "tab:pink",
-               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan", "residual_ppo_tuned": "gold",
+               "residual_td3": "tab:gray", "residual_ppo": "tab:olive", "residual_sac_tuned": "tab:cyan", "residual_ppo_tuned": "gold", "residual_ppo_informed": "darkred",
                "eid_lqr_tuned": "black"}
     markers = {"pd": "o", "lqr": "s", "eid_lqr": "D", "ppo": "v", "sac": "^", "td3": "P",
-               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p", "residual_ppo_tuned": "d",
+               "residual_sac": "*", "residual_td3": "X", "residual_ppo": "h", "residual_sac_tuned": "p", "residual_ppo_tuned": "d", "residual_ppo_informed": "8",
                "eid_lqr_tuned": "x"}
     offsets = np.linspace(-0.22, 0.22, len(controllers)) if len(controllers) > 1 else [0.0]
     for offset, controller in zip(offsets, controllers, strict=True):

@@ -332,3 +332,35 @@ def observe_batch(
         out[i, OUT_VOLTAGE] = 0.0
         out[i, OUT_PHYSICS_ERROR] = 0.0
     _finish(indices, states, estimator, episode, np.zeros((states.shape[0], 2)), cfg, observations, out)
+
+
+@_jit
+def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarray) -> bool:
+    """Commands of a batch of normalized actions ``(N, 1)``: ``commands[:, 1]`` the action clipped
+    to [-1, 1], ``commands[:, 0]`` that times the voltage limit [V]. False (and ``commands``
+    unspecified) if an action is not finite."""
+    finite = True
+    for i in range(actions.shape[0]):
+        value = float(actions[i, 0])
+        finite &= math.isfinite(value)
+        clipped = min(max(value, -1.0), 1.0)
+        commands[i, 1] = clipped
+        commands[i, 0] = clipped * params[i, _VMAX]
+    return finite
+
+
+@_jit
+def episode_ends(
+    out: np.ndarray, episode: np.ndarray, max_episode_steps: float, rewards: np.ndarray,
+    terminated: np.ndarray, truncated: np.ndarray,
+) -> bool:
+    """Rewards, terminations and truncations (at ``max_episode_steps`` control steps; inf: none)
+    from a step's ``out``; True if any episode ended."""
+    ended = False
+    for i in range(out.shape[0]):
+        rewards[i] = out[i, OUT_REWARD]
+        terminated[i] = out[i, OUT_TERMINATED] > 0.0
+        truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
+        ended |= terminated[i] | truncated[i]
+    return ended
+

@@ -21,7 +21,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rip_gym import _transition as tr
-from rip_gym.dynamics import _VMAX
 from rip_gym.env import (
     RESET_OPTIONS,
     SWING_UP_TASK,
@@ -104,8 +103,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._first_noise: np.ndarray | None = None
         self._phases: dict[str, np.ndarray] | None = None
         self._fixed_params_info: dict[str, np.ndarray] | None = None
-        self._params_overridden = False  # a reset with options["params"]: sub-envs' plants differ
-        self._every_env = np.ones(n, dtype=bool)
+        self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
+        self._info_masks: dict[str, np.ndarray] = {}
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
@@ -161,15 +160,19 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             from gymnasium.error import ResetNeeded
 
             raise ResetNeeded("Call reset() before step().")
-        normalized = validate_action(actions, (self.num_envs, 1))[:, 0]
-        commanded = normalized * self._param_array[:, _VMAX]
-        if self._delay:
-            commanded, self._pending_volts = (
-                self._pending_volts[:, 0].copy(),
-                np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1),
-            )
         commands = np.empty((self.num_envs, 2))
-        commands[:, 0], commands[:, 1] = commanded, normalized
+        if not (
+            type(actions) is np.ndarray
+            and actions.shape == (self.num_envs, 1)
+            and actions.dtype.kind == "f"
+            and tr.prepare_commands(actions, self._param_array, commands)
+        ):  # validate_action explains what is wrong, or converts
+            normalized = validate_action(actions, (self.num_envs, 1))
+            tr.prepare_commands(normalized, self._param_array, commands)
+        if self._delay:
+            commanded = commands[:, 0].copy()
+            commands[:, 0] = self._pending_volts[:, 0]
+            self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
         resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else _NO_INDICES
         noise = self._draw_step_noise()
         observations = np.empty((self.num_envs, tr.OBSERVATION_SIZE), dtype=np.float32)
@@ -178,12 +181,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
             self._param_array, self._coefficients, self._cfg, observations, out,
         )
-        rewards = out[:, tr.OUT_REWARD].copy()
-        terminated = out[:, tr.OUT_TERMINATED] > 0.0
-        if self.max_episode_steps is None:
-            truncated = np.zeros(self.num_envs, dtype=bool)
-        else:
-            truncated = self._episode[:, tr.EPISODE_STEPS] >= self.max_episode_steps
+        rewards = np.empty(self.num_envs)
+        terminated = np.empty(self.num_envs, dtype=bool)
+        truncated = np.empty(self.num_envs, dtype=bool)
+        limit = math.inf if self.max_episode_steps is None else float(self.max_episode_steps)
+        tr.episode_ends(out, self._episode, limit, rewards, terminated, truncated)
         if resetting.size:
             self._reset_envs(resetting, {}, observations, out)
             rewards[resetting] = 0.0
@@ -264,7 +266,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         first_noise = self._first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
-        self._params_overridden |= "params" in options
+        rows_were_fixed = self._plant_is_fixed and fixed is not None
+        if fixed is None:
+            self._plant_is_fixed = False
+        elif len(indices) == self.num_envs:
+            self._plant_is_fixed = True  # every sub-env now has the scenario's one plant
         has_disturbances = self._disturbances.shape[1] > 0
         if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
             # What draw_episode draws for such a plant (the start state only), for all at once:
@@ -284,12 +290,14 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             if self._noise_std > 0.0:
                 first_noise[i, 0] = rng.standard_normal(2)
         indices = np.asarray(reset_indices, dtype=np.int64)
-        if fixed is not None:
-            self._param_array[indices] = fixed
+        if not rows_were_fixed:  # (else these rows hold the fixed plant and its coefficients)
+            if fixed is not None:
+                self._param_array[indices] = fixed
+            tr.fill_coefficients(self._param_array, indices, self._coefficients)
         self._episode[indices, 0] = 0.0
         self._episode[indices, 1] = tracking_start
-        self._pending_volts[indices] = 0.0
-        tr.fill_coefficients(self._param_array, indices, self._coefficients)
+        if self._delay:
+            self._pending_volts[indices] = 0.0
         tr.observe_batch(
             indices, self._states, self._estimator, self._episode,
             first_noise, self._param_array, self._cfg, observations, out,
@@ -311,7 +319,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._phases = {
                 name: _read_only(np.full(self.num_envs, name)) for name in ("swing_up", "tracking")
             }
-            self._every_env = _read_only(np.ones(self.num_envs, dtype=bool))
+            every_env = _read_only(np.ones(self.num_envs, dtype=bool))  # one mask serves every key
+            self._info_masks = {f"_{key}": every_env for key in _INFO_KEYS}
         if not swinging.any():
             phase = self._phases["tracking"]
         elif swinging.all():
@@ -329,14 +338,13 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "time": self._episode[:, tr.EPISODE_STEPS] * self.dt,
             "physics_error": out[:, tr.OUT_PHYSICS_ERROR] > 0.0,
         }
-        for key in list(info):
-            info[f"_{key}"] = self._every_env
+        info.update(self._info_masks)
         return info
 
     def _params_info(self, indices: np.ndarray) -> dict[str, Any]:
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[indices] = True
-        fixed = None if self._params_overridden else self.config.fixed_plant_array
+        fixed = self.config.fixed_plant_array if self._plant_is_fixed else None
         if fixed is not None and self._fixed_params_info is not None:
             return {"params": dict(self._fixed_params_info), "_params": mask}
         if fixed is not None:
@@ -354,6 +362,10 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
 
 _NO_INDICES = np.zeros(0, dtype=np.int64)
+_INFO_KEYS = (
+    "state", "measurement", "voltage", "reference", "tracking_error", "phase", "tracking_start", "time",
+    "physics_error",
+)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

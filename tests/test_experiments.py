@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -21,7 +22,10 @@ except ImportError:  # not installed (editable installs made before experiments/
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import rip_gym
+from baselines import EIDLQRPolicy
 from experiments import common, disturbance, effects, table2
+
+TRACK = "rip_gym/RIPTrack-v1"
 
 # --- metrics ----------------------------------------------------------------------------------
 
@@ -564,6 +568,30 @@ def test_unknown_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 def test_map_jobs_in_processes_keeps_the_order() -> None:
     assert common.map_jobs(math.sqrt, [4.0, 9.0, 16.0], workers=2) == [2.0, 3.0, 4.0]
     assert common.map_jobs(math.sqrt, [4.0], workers=2) == [2.0]
+    assert common.map_jobs(math.sqrt, [float(k * k) for k in range(9)], workers=3) == [float(k) for k in range(9)]
+    with pytest.raises(ValueError, match="math domain"):
+        common.map_jobs(math.sqrt, [4.0, -1.0, 9.0, -4.0], workers=2)
+
+
+def test_batched_rollout_equals_single_env_episodes_step_for_step() -> None:
+    """The experiments' batched evaluation (one vector env, one predict per step for all
+    episodes) gives exactly the ASE sums of the same episodes run one by one on single envs."""
+    seeds, steps = [3, 11, 12], 1500
+    env = gym.make_vec(TRACK, num_envs=3, vectorization_mode="vector_entry_point", scenario="uncertain")
+    policy = EIDLQRPolicy.from_env(env)
+    result = common.rollout(env, [common.Controller(policy, slice(0, 3), 4)], seeds, steps)
+    for row, seed in enumerate(seeds):
+        single = gym.make(TRACK, scenario="uncertain")
+        observation, info = single.reset(seed=seed)
+        squared = info["tracking_error"][0] ** 2 + info["tracking_error"][1] ** 2
+        memory = None
+        for _ in range(steps):
+            action, memory = policy.predict(observation, memory)
+            observation, _, terminated, truncated, info = single.step(action)
+            squared += info["tracking_error"][0] ** 2 + info["tracking_error"][1] ** 2
+            if terminated or truncated:
+                break
+        assert result.squared_error_sum[row] == squared
 
 
 def test_order_notes_flag_differences_from_the_paper() -> None:

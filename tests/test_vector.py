@@ -532,3 +532,11 @@ def test_params_info_follows_overrides_and_resets() -> None:
     assert info["params"]["arm_length"][0] == nominal.arm_length
     with pytest.raises(ValueError):
         info["phase"][0] = "x"  # shared between steps: read-only
+
+
+def test_every_info_entry_has_its_mask() -> None:
+    """Gymnasium's vector info: each entry ``key`` comes with a boolean mask ``_key``."""
+    envs = gym.make_vec(TRACK_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    for info in (envs.reset(seed=0)[1], envs.step(np.zeros((2, 1), np.float32))[4]):
+        for key in [k for k in info if not k.startswith("_")]:
+            assert info[f"_{key}"].dtype == bool and info[f"_{key}"].shape == (2,), key
