@@ -177,7 +177,7 @@ class _Policy:
             if added.shape != (n,) or not np.isfinite(added).all():
                 raise ValueError(f"known_input: expected {n} finite voltages, got {known_input!r}")
         volts = self._volts(batch, memory, added)
-        action = np.minimum(np.maximum(volts / self.voltage_limit, -1.0), 1.0).astype(np.float32).reshape(-1, 1)
+        action = (volts / self.voltage_limit).clip(-1.0, 1.0).astype(np.float32).reshape(-1, 1)
         return (action[0] if single else action), memory
 
     def _memory(
@@ -564,6 +564,9 @@ class EnergySwingUpPolicy(_Policy):
 
     def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         assert memory is not None
+        if memory[:, 0].all():  # every row caught (the latch is 0 or 1): the catch policy alone
+            catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
+            return self.catch_policy._volts(batch, catch_memory, known_input)
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
         if newly_caught.any():
@@ -573,10 +576,6 @@ class EnergySwingUpPolicy(_Policy):
                 )
             memory[newly_caught, 0] = 1.0
         caught = memory[:, 0] == 1.0
-        if caught.all():  # the swing-up kernels skip caught rows; the catch policy updates its
-            # columns of the memory in place
-            catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
-            return self.catch_policy._volts(batch, catch_memory, known_input)
 
         volts = np.zeros(batch.shape[0])
         if self.adapt_margin:

@@ -5,7 +5,7 @@ Measures, in one run:
 * one ``predict`` of each policy on a single observation [us] (budget 20 us; the 1 kHz loop
   leaves 1,000 us per step),
 * a 20 s closed-loop episode of ``rip_gym/RIPTrack-v1`` at 1 kHz with EID-LQR [s] (budget 1 s),
-* ``python -m experiments.table2`` with its defaults, as a subprocess [s] (budget 30 s).
+* ``python -m experiments.table2`` with its defaults, as a subprocess [s] (budget 10 s).
 
 Usage: ``python benchmarks/controllers.py [--repeats 3] [--skip-table2]``
 """
@@ -25,7 +25,7 @@ import numpy as np
 import rip_gym  # noqa: F401  (registers the envs)
 from baselines.policies import EIDLQRPolicy, EnergySwingUpPolicy, LQRPolicy, PDPolicy
 
-BUDGETS = {"step_us": 20.0, "closed_loop_s": 1.0, "table2_s": 30.0}
+BUDGETS = {"step_us": 20.0, "closed_loop_s": 1.0, "table2_s": 10.0}
 
 
 def step_time_us(policy: object, observation: np.ndarray, steps: int = 20_000) -> float:

@@ -192,7 +192,11 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         for _ in range(50):
             tr.step_batch(*arguments)
         kernel = min(kernel, (time.perf_counter() - start) / 50 / num_envs * 1e9)
+    split = {}
+    for n in sorted({1024, num_envs}):
+        split[str(n)] = step_split(n)
     return {
+        "split": split,
         "operations_per_step": OPERATIONS,
         "ns_per_operation": costs,
         "libm_sincos_ns": libm_sincos,
@@ -201,6 +205,35 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "kernel_ns_per_step": kernel,
         "num_envs": num_envs,
     }
+
+
+def step_split(num_envs: int) -> dict[str, float]:
+    """Where one vector-env step goes [ns per env]: the whole ``step`` (random actions, episodes
+    ending and resetting at their steady rate) and the compiled transition alone, on that state."""
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=SCENARIO)
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    actions = [envs.action_space.sample() for _ in range(64)]
+    for k in range(1000):
+        envs.step(actions[k % len(actions)])
+    step = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for action in actions:
+            envs.step(action)
+        step = min(step, (time.perf_counter() - start) / len(actions) / num_envs * 1e9)
+    raw = envs.unwrapped
+    observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
+    out = np.empty((num_envs, tr.OUT_SIZE))
+    arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
+                 raw._noise, raw._disturbances, raw._param_array, raw._coefficients, raw._cfg, observations, out)
+    kernel = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(len(actions)):
+            tr.step_batch(*arguments)
+        kernel = min(kernel, (time.perf_counter() - start) / len(actions) / num_envs * 1e9)
+    return {"step_ns": step, "transition_ns": kernel}
 
 
 # --- controllers ---------------------------------------------------------------------------------
@@ -342,11 +375,11 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         f"Written by `{record['command']}` (git {record['git']}); do not edit by hand.",
         "",
-        f"Machine: {record['machine']['cpu']}, {record['machine']['cpus']} CPUs; Python "
+        (f"Machine: {record['machine']['cpu']}, {record['machine']['cpus']} CPUs; Python "
         f"{record['machine']['python']}, numpy {record['machine']['numpy']}, gymnasium "
         f"{record['machine']['gymnasium']}, numba {record['machine']['numba']}. Every process "
         "single-threaded; each figure is the median of the repeats (envs) or the best of five "
-        "(kernels), and each ratio is against a reference measured in the same run.",
+        "(kernels), and each ratio is against a reference measured in the same run."),
         "",
         "## Envs (random actions, autoreset)",
         "",
@@ -370,9 +403,9 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         "## The arithmetic limit of one env step",
         "",
-        "Operations per env step of the transition (1 kHz, one RK4 step; counted in "
+        ("Operations per env step of the transition (1 kHz, one RK4 step; counted in "
         "`rip_gym/_transition.py` and `rip_gym/dynamics.py`) and this machine's measured time per "
-        f"operation in a vectorized loop over {limit['num_envs']} contiguous elements:",
+        f"operation in a vectorized loop over {limit['num_envs']} contiguous elements:"),
         "",
         "| operation | per env step | ns each | ns per env step |",
         "|---|---:|---:|---:|",
@@ -391,6 +424,20 @@ def markdown(record: dict[str, Any]) -> str:
         + (f" CartPole's vector env at this N takes {1e9 / cartpole:.1f} ns per env step, everything included "
            "(measured above)." if cartpole else ""),
     ]
+    lines += [
+        "",
+        ("Where a vector-env step goes (random actions, episodes ending and resetting at their "
+        "steady rate; best of five):"),
+        "",
+        "| N | whole step [ns per env] | compiled transition | the Python around it (actions, resets, info) |",
+        "|---:|---:|---:|---:|",
+    ]
+    for n, figure in limit["split"].items():
+        share = figure["transition_ns"] / figure["step_ns"]
+        lines.append(
+            f"| {n} | {figure['step_ns']:.1f} | {figure['transition_ns']:.1f} ({100 * share:.0f} %) | "
+            f"{figure['step_ns'] - figure['transition_ns']:.1f} ({100 * (1 - share):.0f} %) |"
+        )
     if record.get("controllers"):
         lines += [
             "",

@@ -191,7 +191,7 @@ def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int) 
         while (index := take()) is not None:
             try:
                 value = function(jobs[index])
-            except Exception as error:  # re-raised below, once the pool's jobs have ended
+            except Exception as error:  # noqa: BLE001 - re-raised below, once the pool's jobs have ended
                 finish(index, error=error)
             else:
                 finish(index, value)
