@@ -35,6 +35,7 @@ OUT_SIZE = 16
 EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
 OBSERVATION_SIZE = 8
+_CHUNK = 512  # episodes per chunk of the batch-first loops
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 _inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -86,66 +87,73 @@ def _advance(
     quantize = cfg[CFG_QUANTIZE] > 0.0
     h = physics_dt / substeps
     control_dt = physics_dt * decimation
-    # Per-episode columns (structure of arrays).
-    th, al, om, be = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    theta_measured, alpha_measured = np.empty(n), np.empty(n)
-    omega_estimate, beta_estimate = np.empty(n), np.empty(n)
-    volts = np.empty(n)
-    counts_per_radian = np.empty(n)
-    arm_torque = np.zeros(n)
-    pendulum_torque = np.zeros(n)
-    for i in range(n):
-        th[i], al[i], om[i], be[i] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-        theta_measured[i], alpha_measured[i] = estimator[i, 0], estimator[i, 1]
-        omega_estimate[i], beta_estimate[i] = estimator[i, 2], estimator[i, 3]
-        volts[i] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
-        counts_per_radian[i] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
-    for j in range(decimation):
-        if disturbances.shape[1]:
-            for i in range(n):
-                # The pulse's mean torque over this physics step: the step receives exactly its
-                # share of the angular impulse, whatever physics_dt is.
-                step_start = episode[i, EPISODE_STEPS] * control_dt + j * physics_dt
-                arm, pendulum = 0.0, 0.0
-                for m in range(disturbances.shape[1]):
-                    pulse_start = disturbances[i, m, 0]
-                    pulse_end = pulse_start + disturbances[i, m, 2]
-                    overlap = min(step_start + physics_dt, pulse_end) - max(step_start, pulse_start)
-                    if overlap > 0.0:
-                        mean_torque = disturbances[i, m, 1] * overlap / physics_dt
-                        if disturbances[i, m, 3] == 0.0:
-                            arm += mean_torque
-                        else:
-                            pendulum += mean_torque
-                arm_torque[i], pendulum_torque[i] = arm, pendulum
-        for _ in range(substeps):
-            for i in range(n):
-                c = (
-                    coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
-                    coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
-                    coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
-                )
-                th[i], al[i], om[i], be[i] = _rk4(
-                    th[i], al[i], om[i], be[i], volts[i], arm_torque[i], pendulum_torque[i], h, c
-                )
-        for i in range(n):
-            theta_new = _encoder(th[i] + sigma * noise[i, j, 0], counts_per_radian[i])
-            alpha_new = _encoder(al[i] + sigma * noise[i, j, 1], counts_per_radian[i])
-            omega_estimate[i] = pole * omega_estimate[i] + rate_gain * (theta_new - theta_measured[i])
-            beta_estimate[i] = pole * beta_estimate[i] + rate_gain * (alpha_new - alpha_measured[i])
-            theta_measured[i], alpha_measured[i] = theta_new, alpha_new
-    for i in range(n):
-        finite = (
-            math.isfinite(th[i]) and math.isfinite(al[i]) and math.isfinite(om[i]) and math.isfinite(be[i])
-            and math.isfinite(omega_estimate[i]) and math.isfinite(beta_estimate[i])
-        )
-        if finite:  # else keep the last finite state and estimate
-            states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[i], al[i], om[i], be[i]
-            estimator[i, 0], estimator[i, 1] = theta_measured[i], alpha_measured[i]
-            estimator[i, 2], estimator[i, 3] = omega_estimate[i], beta_estimate[i]
-        out[i, OUT_VOLTAGE] = volts[i]
-        out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
-        episode[i, EPISODE_STEPS] += 1.0
+    # Per-episode columns (structure of arrays), a chunk of episodes at a time: fresh arrays,
+    # which the compiler knows do not overlap, small enough to stay in cache.
+    size = min(n, _CHUNK)
+    th, al, om, be = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    theta_measured, alpha_measured = np.empty(size), np.empty(size)
+    omega_estimate, beta_estimate = np.empty(size), np.empty(size)
+    volts, counts_per_radian = np.empty(size), np.empty(size)
+    arm_torque, pendulum_torque = np.zeros(size), np.zeros(size)
+    for first in range(0, n, _CHUNK):
+        m = min(_CHUNK, n - first)
+        for k in range(m):
+            i = first + k
+            th[k], al[k], om[k], be[k] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+            theta_measured[k], alpha_measured[k] = estimator[i, 0], estimator[i, 1]
+            omega_estimate[k], beta_estimate[k] = estimator[i, 2], estimator[i, 3]
+            volts[k] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
+            counts_per_radian[k] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+        for j in range(decimation):
+            if disturbances.shape[1]:
+                for k in range(m):
+                    i = first + k
+                    # The pulse's mean torque over this physics step: the step receives exactly
+                    # its share of the angular impulse, whatever physics_dt is.
+                    step_start = episode[i, EPISODE_STEPS] * control_dt + j * physics_dt
+                    arm, pendulum = 0.0, 0.0
+                    for pulse in range(disturbances.shape[1]):
+                        pulse_start = disturbances[i, pulse, 0]
+                        pulse_end = pulse_start + disturbances[i, pulse, 2]
+                        overlap = min(step_start + physics_dt, pulse_end) - max(step_start, pulse_start)
+                        if overlap > 0.0:
+                            mean_torque = disturbances[i, pulse, 1] * overlap / physics_dt
+                            if disturbances[i, pulse, 3] == 0.0:
+                                arm += mean_torque
+                            else:
+                                pendulum += mean_torque
+                    arm_torque[k], pendulum_torque[k] = arm, pendulum
+            for _ in range(substeps):
+                for k in range(m):
+                    i = first + k
+                    c = (
+                        coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
+                        coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
+                        coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
+                    )
+                    th[k], al[k], om[k], be[k] = _rk4(
+                        th[k], al[k], om[k], be[k], volts[k], arm_torque[k], pendulum_torque[k], h, c
+                    )
+            for k in range(m):
+                i = first + k
+                theta_new = _encoder(th[k] + sigma * noise[i, j, 0], counts_per_radian[k])
+                alpha_new = _encoder(al[k] + sigma * noise[i, j, 1], counts_per_radian[k])
+                omega_estimate[k] = pole * omega_estimate[k] + rate_gain * (theta_new - theta_measured[k])
+                beta_estimate[k] = pole * beta_estimate[k] + rate_gain * (alpha_new - alpha_measured[k])
+                theta_measured[k], alpha_measured[k] = theta_new, alpha_new
+        for k in range(m):
+            i = first + k
+            finite = (
+                math.isfinite(th[k]) and math.isfinite(al[k]) and math.isfinite(om[k]) and math.isfinite(be[k])
+                and math.isfinite(omega_estimate[k]) and math.isfinite(beta_estimate[k])
+            )
+            if finite:  # else keep the last finite state and estimate
+                states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[k], al[k], om[k], be[k]
+                estimator[i, 0], estimator[i, 1] = theta_measured[k], alpha_measured[k]
+                estimator[i, 2], estimator[i, 3] = omega_estimate[k], beta_estimate[k]
+            out[i, OUT_VOLTAGE] = volts[k]
+            out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+            episode[i, EPISODE_STEPS] += 1.0
 
 
 @_jit
@@ -229,42 +237,45 @@ def _finish(
     catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
     voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
     state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
-    th, al, steps = np.empty(n), np.empty(n), np.empty(n)
-    t0, alpha_measured, action, failed = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    for k in range(n):
-        i = indices[k]
-        th[k], al[k] = states[i, 0], states[i, 1]
-        steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
-        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
-    sin_phase, cos_phase, sin_seen, cos_seen = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    for k in range(n):
-        time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
-        t0[k] = start
-        sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
-        sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
-    theta_d, omega_d, accel_d = np.empty(n), np.empty(n), np.empty(n)
-    error_theta, error_alpha, reward, terminated = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    for k in range(n):
-        theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
-            th[k], al[k], t0[k], action[k], failed[k], sin_phase[k], cos_phase[k], amplitude, frequency,
-            voltage_penalty, fall_angle, arm_limit,
-        )
-    for k in range(n):
-        i = indices[k]
-        episode[i, EPISODE_TRACKING_START] = t0[k]
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-        out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
-        out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
-        out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
-        out[i, OUT_REWARD] = reward[k]
-        out[i, OUT_TERMINATED] = terminated[k]
-        out[i, OUT_TRACKING_START] = t0[k]
-        observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
-        observations[i, 1] = sin_seen[k]
-        observations[i, 2] = cos_seen[k]
-        observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
-        observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
-        observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
+    size = min(n, _CHUNK)  # a chunk of episodes at a time, as in _advance
+    th, al, steps = np.empty(size), np.empty(size), np.empty(size)
+    t0, alpha_measured, action, failed = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    sin_phase, cos_phase, sin_seen, cos_seen = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    theta_d, omega_d, accel_d = np.empty(size), np.empty(size), np.empty(size)
+    error_theta, error_alpha, reward, terminated = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    for first in range(0, n, _CHUNK):
+        m = min(_CHUNK, n - first)
+        for k in range(m):
+            i = indices[first + k]
+            th[k], al[k] = states[i, 0], states[i, 1]
+            steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
+            alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
+        for k in range(m):
+            time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
+            t0[k] = start
+            sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
+            sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
+        for k in range(m):
+            theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
+                th[k], al[k], t0[k], action[k], failed[k], sin_phase[k], cos_phase[k], amplitude, frequency,
+                voltage_penalty, fall_angle, arm_limit,
+            )
+        for k in range(m):
+            i = indices[first + k]
+            episode[i, EPISODE_TRACKING_START] = t0[k]
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+            out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+            out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
+            out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
+            out[i, OUT_REWARD] = reward[k]
+            out[i, OUT_TERMINATED] = terminated[k]
+            out[i, OUT_TRACKING_START] = t0[k]
+            observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
+            observations[i, 1] = sin_seen[k]
+            observations[i, 2] = cos_seen[k]
+            observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
+            observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
+            observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
 
 
 @_jit
@@ -320,7 +331,7 @@ def observe_batch(
     """Start the episodes ``indices`` at their current state: sample the encoders, set the velocity
     estimate to the true rates (a filter that has been running), and fill obs/out (zero voltage).
 
-    ``noise`` has shape (N, 1, 2): standard normals for the first encoder sample.
+    ``noise`` has shape (N, 1, 2): standard normals for the first encoder sample;.
     """
     sigma = cfg[CFG_NOISE_STD]
     quantize = cfg[CFG_QUANTIZE] > 0.0

@@ -96,6 +96,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._episode = np.zeros((n, 2))
         self._param_array = np.repeat(params_to_array([self.config.params]), n, axis=0)
         self._coefficients = tr.coefficient_table(self._param_array)
+        self._commands = np.empty((n, 2))
         self._disturbances = np.zeros((n, len(self.config.scenario.disturbances), 4))
         self._pending_volts = np.zeros((n, self._delay))
         self._noise = np.zeros((n, decimation, 2))
@@ -160,7 +161,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             from gymnasium.error import ResetNeeded
 
             raise ResetNeeded("Call reset() before step().")
-        commands = np.empty((self.num_envs, 2))
+        commands = self._commands
         if not (
             type(actions) is np.ndarray
             and actions.shape == (self.num_envs, 1)
