@@ -36,6 +36,7 @@ EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
+_FEW = 8  # batches up to this size go one episode at a time (columns would cost more than they save)
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 _inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -57,6 +58,123 @@ def _encoder(angle: float, counts_per_radian: float) -> float:
     return rounded if (counts_per_radian > 0.0) & (abs(counts) < 2.0**52) else angle
 
 
+@_inline
+def _filtered(
+    theta: float, alpha: float, theta_measured: float, alpha_measured: float, omega_estimate: float,
+    beta_estimate: float, pole: float, rate_gain: float,
+) -> tuple[float, float, float, float]:
+    """Velocity filter after a new encoder sample (``theta``, ``alpha``): (theta, alpha, omega
+    estimate, beta estimate)."""
+    return (
+        theta, alpha,
+        pole * omega_estimate + rate_gain * (theta - theta_measured),
+        pole * beta_estimate + rate_gain * (alpha - alpha_measured),
+    )
+
+
+@_inline
+def _pulse_torques(
+    disturbances: np.ndarray, i: int, step_start: float, physics_dt: float
+) -> tuple[float, float]:
+    """(arm, pendulum) torque of episode ``i``'s impulses over the physics step from
+    ``step_start``: each pulse's mean torque over the step, so that the step receives exactly its
+    share of the angular impulse, whatever physics_dt is."""
+    arm, pendulum = 0.0, 0.0
+    for pulse in range(disturbances.shape[1]):
+        pulse_start = disturbances[i, pulse, 0]
+        pulse_end = pulse_start + disturbances[i, pulse, 2]
+        overlap = min(step_start + physics_dt, pulse_end) - max(step_start, pulse_start)
+        if overlap > 0.0:
+            mean_torque = disturbances[i, pulse, 1] * overlap / physics_dt
+            if disturbances[i, pulse, 3] == 0.0:
+                arm += mean_torque
+            else:
+                pendulum += mean_torque
+    return arm, pendulum
+
+
+@_inline
+def _all_finite(a: float, b: float, c: float, d: float, e: float, f: float) -> bool:
+    return (
+        math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)
+        and math.isfinite(e) and math.isfinite(f)
+    )
+
+
+@_inline
+def _advance_chunk(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    noise: np.ndarray,
+    disturbances: np.ndarray,
+    params: np.ndarray,
+    coefficients: np.ndarray,
+    cfg: np.ndarray,
+    out: np.ndarray,
+    first: int,
+    m: int,
+    columns: tuple[np.ndarray, ...],
+) -> None:
+    """:func:`_advance` of the episodes ``first, ..., first + m - 1``, in the scratch ``columns``
+    (12 arrays of at least m elements)."""
+    th, al, om, be, theta_measured, alpha_measured, omega_estimate, beta_estimate = columns[:8]
+    volts, counts_per_radian, arm_torque, pendulum_torque = columns[8:]
+    physics_dt = cfg[CFG_PHYSICS_DT]
+    substeps = int(cfg[CFG_SUBSTEPS])
+    decimation = int(cfg[CFG_DECIMATION])
+    pole = cfg[CFG_VELOCITY_POLE]
+    rate_gain = (1.0 - pole) / physics_dt
+    sigma = cfg[CFG_NOISE_STD]
+    quantize = cfg[CFG_QUANTIZE] > 0.0
+    h = physics_dt / substeps
+    control_dt = physics_dt * decimation
+    for k in range(m):
+        i = first + k
+        th[k], al[k], om[k], be[k] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+        theta_measured[k], alpha_measured[k] = estimator[i, 0], estimator[i, 1]
+        omega_estimate[k], beta_estimate[k] = estimator[i, 2], estimator[i, 3]
+        volts[k] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
+        counts_per_radian[k] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+        arm_torque[k] = pendulum_torque[k] = 0.0
+    for j in range(decimation):
+        if disturbances.shape[1]:
+            for k in range(m):
+                i = first + k
+                arm_torque[k], pendulum_torque[k] = _pulse_torques(
+                    disturbances, i, episode[i, EPISODE_STEPS] * control_dt + j * physics_dt, physics_dt
+                )
+        for _ in range(substeps):
+            for k in range(m):
+                i = first + k
+                c = (
+                    coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
+                    coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
+                    coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
+                )
+                th[k], al[k], om[k], be[k] = _rk4(
+                    th[k], al[k], om[k], be[k], volts[k], arm_torque[k], pendulum_torque[k], h, c
+                )
+        for k in range(m):
+            i = first + k
+            theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k] = _filtered(
+                _encoder(th[k] + sigma * noise[i, j, 0], counts_per_radian[k]),
+                _encoder(al[k] + sigma * noise[i, j, 1], counts_per_radian[k]),
+                theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k], pole, rate_gain,
+            )
+    for k in range(m):
+        i = first + k
+        finite = _all_finite(th[k], al[k], om[k], be[k], omega_estimate[k], beta_estimate[k])
+        if finite:  # else keep the last finite state and estimate
+            states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[k], al[k], om[k], be[k]
+            estimator[i, 0], estimator[i, 1] = theta_measured[k], alpha_measured[k]
+            estimator[i, 2], estimator[i, 3] = omega_estimate[k], beta_estimate[k]
+        out[i, OUT_VOLTAGE] = volts[k]
+        out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+        episode[i, EPISODE_STEPS] += 1.0
+
+
 @_jit
 def _advance(
     states: np.ndarray,
@@ -72,88 +190,28 @@ def _advance(
 ) -> None:
     """The physics of :func:`step_batch`: amplifier, RK4, encoders and velocity filter.
 
-    Batch-first on purpose: each loop over the episodes is free of calls and branches, over
-    contiguous per-episode columns, so that the compiler runs it on SIMD lanes (see
-    ``rip_gym.dynamics._sincos``). Writes the new state and estimator, the terminal voltage to
+    Batch-first on purpose: a chunk of episodes at a time, each loop over the chunk reads and
+    writes contiguous per-episode columns and calls only scalar helpers, so that the compiler
+    runs it on SIMD lanes (see ``rip_gym.dynamics._sincos``). The columns are fresh arrays, which
+    the compiler knows do not overlap; a batch of a few episodes (the single env) takes them from
+    one allocation instead. Writes the new state and estimator, the terminal voltage to
     ``out[:, OUT_VOLTAGE]`` and the physics-error flag to ``out[:, OUT_PHYSICS_ERROR]``.
     """
     n = states.shape[0]
-    physics_dt = cfg[CFG_PHYSICS_DT]
-    substeps = int(cfg[CFG_SUBSTEPS])
-    decimation = int(cfg[CFG_DECIMATION])
-    pole = cfg[CFG_VELOCITY_POLE]
-    rate_gain = (1.0 - pole) / physics_dt
-    sigma = cfg[CFG_NOISE_STD]
-    quantize = cfg[CFG_QUANTIZE] > 0.0
-    h = physics_dt / substeps
-    control_dt = physics_dt * decimation
-    # Per-episode columns (structure of arrays), a chunk of episodes at a time: fresh arrays,
-    # which the compiler knows do not overlap, small enough to stay in cache.
+    if n <= _FEW:
+        block = np.empty((12, n))
+        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
+                   block[8], block[9], block[10], block[11])
+        _advance_chunk(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
+                       out, 0, n, columns)
+        return
     size = min(n, _CHUNK)
-    th, al, om, be = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
-    theta_measured, alpha_measured = np.empty(size), np.empty(size)
-    omega_estimate, beta_estimate = np.empty(size), np.empty(size)
-    volts, counts_per_radian = np.empty(size), np.empty(size)
-    arm_torque, pendulum_torque = np.zeros(size), np.zeros(size)
+    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
-        m = min(_CHUNK, n - first)
-        for k in range(m):
-            i = first + k
-            th[k], al[k], om[k], be[k] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-            theta_measured[k], alpha_measured[k] = estimator[i, 0], estimator[i, 1]
-            omega_estimate[k], beta_estimate[k] = estimator[i, 2], estimator[i, 3]
-            volts[k] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
-            counts_per_radian[k] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
-        for j in range(decimation):
-            if disturbances.shape[1]:
-                for k in range(m):
-                    i = first + k
-                    # The pulse's mean torque over this physics step: the step receives exactly
-                    # its share of the angular impulse, whatever physics_dt is.
-                    step_start = episode[i, EPISODE_STEPS] * control_dt + j * physics_dt
-                    arm, pendulum = 0.0, 0.0
-                    for pulse in range(disturbances.shape[1]):
-                        pulse_start = disturbances[i, pulse, 0]
-                        pulse_end = pulse_start + disturbances[i, pulse, 2]
-                        overlap = min(step_start + physics_dt, pulse_end) - max(step_start, pulse_start)
-                        if overlap > 0.0:
-                            mean_torque = disturbances[i, pulse, 1] * overlap / physics_dt
-                            if disturbances[i, pulse, 3] == 0.0:
-                                arm += mean_torque
-                            else:
-                                pendulum += mean_torque
-                    arm_torque[k], pendulum_torque[k] = arm, pendulum
-            for _ in range(substeps):
-                for k in range(m):
-                    i = first + k
-                    c = (
-                        coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
-                        coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
-                        coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
-                    )
-                    th[k], al[k], om[k], be[k] = _rk4(
-                        th[k], al[k], om[k], be[k], volts[k], arm_torque[k], pendulum_torque[k], h, c
-                    )
-            for k in range(m):
-                i = first + k
-                theta_new = _encoder(th[k] + sigma * noise[i, j, 0], counts_per_radian[k])
-                alpha_new = _encoder(al[k] + sigma * noise[i, j, 1], counts_per_radian[k])
-                omega_estimate[k] = pole * omega_estimate[k] + rate_gain * (theta_new - theta_measured[k])
-                beta_estimate[k] = pole * beta_estimate[k] + rate_gain * (alpha_new - alpha_measured[k])
-                theta_measured[k], alpha_measured[k] = theta_new, alpha_new
-        for k in range(m):
-            i = first + k
-            finite = (
-                math.isfinite(th[k]) and math.isfinite(al[k]) and math.isfinite(om[k]) and math.isfinite(be[k])
-                and math.isfinite(omega_estimate[k]) and math.isfinite(beta_estimate[k])
-            )
-            if finite:  # else keep the last finite state and estimate
-                states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[k], al[k], om[k], be[k]
-                estimator[i, 0], estimator[i, 1] = theta_measured[k], alpha_measured[k]
-                estimator[i, 2], estimator[i, 3] = omega_estimate[k], beta_estimate[k]
-            out[i, OUT_VOLTAGE] = volts[k]
-            out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
-            episode[i, EPISODE_STEPS] += 1.0
+        _advance_chunk(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
+                       out, first, min(_CHUNK, n - first), columns)
 
 
 @_jit
@@ -214,6 +272,62 @@ def _outputs(
     return theta_d, omega_d, accel_d, error_theta, error_alpha, reward, (1.0 if terminated else 0.0)
 
 
+@_inline
+def _finish_chunk(
+    indices: np.ndarray,
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+    first: int,
+    m: int,
+    columns: tuple[np.ndarray, ...],
+) -> None:
+    """:func:`_finish` of the episodes ``indices[first : first + m]``, in the scratch ``columns``
+    (18 arrays of at least m elements)."""
+    th, al, steps, t0, alpha_measured, action, failed = columns[:7]
+    sin_phase, cos_phase, sin_seen, cos_seen = columns[7:11]
+    theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = columns[11:]
+    control_dt = cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION]
+    catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
+    voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
+    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
+    for k in range(m):
+        i = indices[first + k]
+        th[k], al[k] = states[i, 0], states[i, 1]
+        steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
+        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
+    for k in range(m):
+        time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
+        t0[k] = start
+        sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
+        sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
+    for k in range(m):
+        theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
+            th[k], al[k], t0[k], action[k], failed[k], sin_phase[k], cos_phase[k], amplitude, frequency,
+            voltage_penalty, fall_angle, arm_limit,
+        )
+    for k in range(m):
+        i = indices[first + k]
+        episode[i, EPISODE_TRACKING_START] = t0[k]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+        out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+        out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
+        out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
+        out[i, OUT_REWARD] = reward[k]
+        out[i, OUT_TERMINATED] = terminated[k]
+        out[i, OUT_TRACKING_START] = t0[k]
+        observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
+        observations[i, 1] = sin_seen[k]
+        observations[i, 2] = cos_seen[k]
+        observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
+        observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
+        observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
+
+
 @_jit
 def _finish(
     indices: np.ndarray,
@@ -227,55 +341,23 @@ def _finish(
 ) -> None:
     """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
     at their current state and time, written to ``episode``, ``out`` and ``observations``;
-    ``out``'s voltage and physics-error columns are read.
-
-    Batch-first, like :func:`_advance`: each loop over the episodes reads and writes contiguous
-    columns and calls only scalar helpers, so that the compiler vectorizes it.
-    """
+    ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
     n = indices.shape[0]
-    control_dt = cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION]
-    catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
-    voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
-    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
-    size = min(n, _CHUNK)  # a chunk of episodes at a time, as in _advance
-    th, al, steps = np.empty(size), np.empty(size), np.empty(size)
-    t0, alpha_measured, action, failed = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
-    sin_phase, cos_phase, sin_seen, cos_seen = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
-    theta_d, omega_d, accel_d = np.empty(size), np.empty(size), np.empty(size)
-    error_theta, error_alpha, reward, terminated = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    if n <= _FEW:
+        block = np.empty((18, n))
+        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
+                   block[8], block[9], block[10], block[11], block[12], block[13], block[14], block[15],
+                   block[16], block[17])
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns)
+        return
+    size = min(n, _CHUNK)
+    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
-        m = min(_CHUNK, n - first)
-        for k in range(m):
-            i = indices[first + k]
-            th[k], al[k] = states[i, 0], states[i, 1]
-            steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
-            alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
-        for k in range(m):
-            time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
-            t0[k] = start
-            sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
-            sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
-        for k in range(m):
-            theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
-                th[k], al[k], t0[k], action[k], failed[k], sin_phase[k], cos_phase[k], amplitude, frequency,
-                voltage_penalty, fall_angle, arm_limit,
-            )
-        for k in range(m):
-            i = indices[first + k]
-            episode[i, EPISODE_TRACKING_START] = t0[k]
-            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-            out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
-            out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
-            out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
-            out[i, OUT_REWARD] = reward[k]
-            out[i, OUT_TERMINATED] = terminated[k]
-            out[i, OUT_TRACKING_START] = t0[k]
-            observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
-            observations[i, 1] = sin_seen[k]
-            observations[i, 2] = cos_seen[k]
-            observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
-            observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
-            observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first,
+                      min(_CHUNK, n - first), columns)
 
 
 @_jit
