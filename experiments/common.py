@@ -134,13 +134,31 @@ def ci95_halfwidth(values: Sequence[float | None]) -> float | None:
 # --- results ----------------------------------------------------------------------------------
 
 
-def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> list[Any]:
-    """``[function(job) for job in jobs]``, in up to ``workers`` processes.
+def _apply(function: Callable[[Any], Any], job: Any) -> Any:
+    return function(job)
+
+
+def map_jobs(
+    function: Callable[[Any], Any], jobs: Sequence[Any], workers: int, address: str | None = None
+) -> list[Any]:
+    """``[function(job) for job in jobs]``, in up to ``workers`` processes, or on a Ray cluster.
 
     With ``workers > 1`` and several jobs, the jobs run in a pool of fresh ("spawn") processes, so
     that no numba thread pool is forked; ``function`` and the jobs must be picklable (a
-    module-level function and plain data). Results keep the order of ``jobs``.
+    module-level function and plain data). With ``address`` (``"auto"`` or ``host:port`` of a
+    running cluster, ``pip install "rip-gym[cluster]"``) they run as Ray tasks instead, each
+    retried if its worker dies. Results keep the order of ``jobs`` and do not depend on where the
+    jobs ran (each is a pure function of its job).
     """
+    if address:
+        try:
+            import ray
+        except ImportError:
+            raise ValueError(f'--address {address}: Ray is not installed: pip install "rip-gym[cluster]"') from None
+        if not ray.is_initialized():
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(num_cpus=1, max_retries=3)(_apply)
+        return list(ray.get([remote.remote(function, job) for job in jobs]))
     if workers <= 1 or len(jobs) <= 1:
         return [function(job) for job in jobs]
     import multiprocessing

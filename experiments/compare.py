@@ -403,6 +403,8 @@ class Args:
     """scenario of the trajectory figure (the first compared one if absent)"""
     workers: int = 2
     """processes evaluating cells in parallel (this one and workers - 1 more)"""
+    address: str = ""
+    """a running Ray cluster (auto, or host:port) to run the jobs on instead (pip install "rip-gym[cluster]")"""
     figures: bool = True
     """write the figures"""
     def validate(self) -> None:
@@ -432,7 +434,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     trace_scenario = args.trace_scenario if args.trace_scenario in names else names[0]
     cells = [Cell(p, s.to_dict(), args.episodes, args.seed, args.models, record=s.name == trace_scenario,
                   task=args.task) for p in policies for s in scenarios]
-    rows = map_jobs(evaluate, cells, args.workers)
+    rows = map_jobs(evaluate, cells, args.workers, args.address or None)
     traces = {row["policy"]: row.pop("trace") for row in rows if "trace" in row}
     out = Path(args.out)
     manifests = {}

@@ -170,8 +170,9 @@ class Args:
     """plant scenario of cases 1-4 (a name of rip_gym.SCENARIOS); case 4u adds +-20 %
     randomization of every physical parameter ("uncertain" when this is "nominal")"""
     workers: int = 2
-    """processes for the roll-outs (1: all in this one); cases 1-3, case 4 and case 4u are
-    three jobs"""
+    """processes for the roll-outs (1: all in this one); the jobs: cases 1-3, 2d and 3d, 4, 4u"""
+    address: str = ""
+    """a running Ray cluster (auto, or host:port) to run the jobs on instead (pip install "rip-gym[cluster]")"""
     after_catch: bool = False
     """start every episode just after a catch instead of hanging: at the start state
     rip_gym/RIPTrack-v1 draws for its seed (alpha within +-0.349 rad), tracking from t = 0"""
@@ -550,7 +551,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         *([Job(DAMPED_DESIGN_CASES, scenario, seeds, steps, start_state, after, figures=figures)] if damped else []),
         Job(("4u",), uncertain, seeds, steps, start_state, after, figures=figures),
     ]
-    job_results = map_jobs(run_job, jobs, args.workers)
+    job_results = map_jobs(run_job, jobs, args.workers, args.address or None)
     where = {key: (job.rollout, rows) for job in job_results for key, rows in job.rows.items()}
 
     # --- metrics
