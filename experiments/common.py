@@ -134,6 +134,21 @@ def ci95_halfwidth(values: Sequence[float | None]) -> float | None:
 # --- results ----------------------------------------------------------------------------------
 
 
+def init_ray(address: str | None = None, workers: int = 1) -> Any:
+    """The ``ray`` module, connected to the cluster at ``address`` (``"auto"`` or ``host:port``) or,
+    without one, to a local Ray of ``workers`` CPUs started here; None if Ray is not installed."""
+    try:
+        import ray
+    except ImportError:
+        return None
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    return ray
+
+
 def _apply(function: Callable[[Any], Any], job: Any) -> Any:
     return function(job)
 
@@ -151,12 +166,9 @@ def map_jobs(
     jobs ran (each is a pure function of its job).
     """
     if address:
-        try:
-            import ray
-        except ImportError:
-            raise ValueError(f'--address {address}: Ray is not installed: pip install "rip-gym[cluster]"') from None
-        if not ray.is_initialized():
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        ray = init_ray(address)
+        if ray is None:
+            raise ValueError(f'--address {address}: Ray is not installed: pip install "rip-gym[cluster]"')
         remote = ray.remote(num_cpus=1, max_retries=3)(_apply)
         return list(ray.get([remote.remote(function, job) for job in jobs]))
     if workers <= 1 or len(jobs) <= 1:

@@ -53,6 +53,7 @@ from experiments.common import (
     command_line,
     format_number,
     git_revision,
+    init_ray,
     jsonable,
     mean_or_none,
 )
@@ -270,21 +271,6 @@ def run_task(task: Task, root: str) -> dict[str, Any]:
 # --- running -----------------------------------------------------------------------------------
 
 
-def _ray(address: str | None, workers: int) -> Any:
-    """The ``ray`` module, initialized; None (with a note) when Ray is not installed."""
-    try:
-        import ray
-    except ImportError:
-        print(RAY_HINT)
-        return None
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    return ray
-
-
 def run_tasks(
     function: Callable[[Task, str], dict[str, Any]],
     tasks: Sequence[Task],
@@ -313,7 +299,9 @@ def run_tasks(
                 results[task.name] = stored
                 continue
         todo.append(task)
-    ray = _ray(ray_address, workers) if (use_ray or ray_address) else None
+    ray = init_ray(ray_address, workers) if (use_ray or ray_address) else None
+    if ray is None and (use_ray or ray_address):
+        print(RAY_HINT)
     if ray is None:
         for task in todo:
             results[task.name] = _keep(function(task, str(root)), root, task)
@@ -373,10 +361,10 @@ def markdown(config: SweepConfig, rows: Sequence[dict[str, Any]], git: str) -> s
     lines = [
         f"# Sweep `{config.name}`: ASE (eq. 41) [rad²] and fall rate",
         "",
-        f"Agents: mean ± 95 % CI across training seeds {list(config.seeds)} (n = seeds; each seed's "
+        (f"Agents: mean ± 95 % CI across training seeds {list(config.seeds)} (n = seeds; each seed's "
         f"ASE is its mean over the {config.episodes} evaluation episodes that held), {config.timesteps} "
         "agent steps each. Baselines: mean ± 95 % CI across the evaluation episodes (n = episodes). "
-        f"Evaluation seed {config.evaluation_seed} (experiments.compare's protocol); git {git}.",
+        f"Evaluation seed {config.evaluation_seed} (experiments.compare's protocol); git {git}."),
         "",
         "| agent | " + " | ".join(config.scenarios) + " |",
         "|---" * (len(config.scenarios) + 1) + "|",

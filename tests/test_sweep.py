@@ -148,3 +148,21 @@ def test_map_jobs_on_a_ray_cluster_equals_the_local_run() -> None:
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     address = ray.get_runtime_context().gcs_address
     assert map_jobs(math.sqrt, [4.0, 9.0], workers=1, address=address) == [2.0, 3.0]
+
+
+def test_tune_writes_a_loadable_rl_zoo3_file(tmp_path: Path) -> None:
+    pytest.importorskip("ray.tune")
+    from agents.config import load_hyperparams
+    from experiments import tune_residual
+
+    record = tune_residual.main([
+        "--samples", "2", "--timesteps", "128", "--validation", "nominal", "--episodes", "2",
+        "--set", "n_envs=2", "n_steps=64", "batch_size=64", "n_epochs=1", "actor_warmup_steps=0",
+        "policy_kwargs=dict(net_arch=[8])", "--out", str(tmp_path),
+    ])
+    assert len(record["trials"]) == 2
+    best = load_hyperparams("ppo", "track", True, path=tmp_path / "best.yml")
+    assert best.residual_scale == pytest.approx(record["best"]["residual_scale"])
+    assert best.hyperparams["learning_rate"] == pytest.approx(record["best"]["learning_rate"])
+    low, high = tune_residual.SEARCH_SPACE["residual_scale"]
+    assert all(low <= trial["residual_scale"] <= high for trial in record["trials"])
