@@ -166,3 +166,16 @@ def test_tune_writes_a_loadable_rl_zoo3_file(tmp_path: Path) -> None:
     assert best.hyperparams["learning_rate"] == pytest.approx(record["best"]["learning_rate"])
     low, high = tune_residual.SEARCH_SPACE["residual_scale"]
     assert all(low <= trial["residual_scale"] <= high for trial in record["trials"])
+
+
+def test_without_ray_the_sweep_runs_serially_and_says_how_to_get_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    tasks = sweep.tasks_of(sweep.validate_config(TINY))[:2]
+    results = sweep.run_tasks(_fake_task, tasks, tmp_path, use_ray=True, workers=2)
+    assert sorted(results) == sorted(task.name for task in tasks)
+    assert all(r["rows"][0]["ran_in"] == os.getpid() for r in results.values())  # in this process
+    assert 'pip install "rip-gym[cluster]"' in capsys.readouterr().out
