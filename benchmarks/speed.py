@@ -30,7 +30,6 @@ The issue's targets are printed beside each ratio; the exit status is 1 when one
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -47,6 +46,7 @@ import numba
 import numpy as np
 
 import rip_gym
+from experiments.common import atomic_write_json, atomic_write_text
 from rip_gym import _transition as tr
 from rip_gym.dynamics import _sincos
 
@@ -361,13 +361,6 @@ def _cpu_name() -> str:
     return platform.processor() or "unknown CPU"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(handle.name, path)
-
-
 def markdown(record: dict[str, Any]) -> str:
     """docs/benchmarks.md from a run's record."""
     lines = [
@@ -549,9 +542,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"PPO on {name}: {figure['steps_per_s']:,.0f} steps/s, {100 * figure['env_share']:.0f} % in the env")
 
     if args.json is not None:
-        _atomic_write(args.json, json.dumps(record, indent=2))
+        atomic_write_json(args.json, record)
     if args.markdown is not None:
-        _atomic_write(args.markdown, markdown(record))
+        atomic_write_text(args.markdown, markdown(record))
     return 0 if all("NOT MET" not in verdict for verdict in verdicts.values()) else 1
 
 
