@@ -4,7 +4,8 @@ One call advances N independent episodes by one control period: amplifier, zero-
 integration over ``decimation`` physics steps (each with ``substeps`` RK4 steps), disturbance
 torques, encoder sampling with noise and quantization and the velocity filter at every physics
 step, then the reference, tracking error, reward, termination and observation. The single env
-calls it with N = 1, so both envs run literally the same code.
+calls it with N = 1: both envs run the same chunk functions (only where their scratch columns
+live differs), and a sub-env of the vector env reproduces the single env step for step (tests).
 """
 
 from __future__ import annotations
