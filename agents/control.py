@@ -395,8 +395,11 @@ class AgentPolicy:
         if base_memory is not None and self.base is not None and fresh.any():
             base_memory[fresh] = self.base._initial_memory(batch[fresh])
         observations32 = batch.astype(np.float32)
-        step = base_step(self.base, observations32, base_memory)
         decide = memory[:, -1] % self.period == 0
+        if not self.informed_base or decide.any():
+            # the base's step without the residual: the internals the agent observes, and
+            # (uninformed) the step taken
+            step = base_step(self.base, observations32, base_memory)
         if decide.any():
             agent_observation = observations32[decide]
             if self.base is not None:

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -142,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         raise RuntimeError(f"every trial failed; see {out / 'ray'}")
     best = trials[0]
     config = agent_config(trial_task(best, settings))
-    entry = {key: value for key, value in config.hyperparams.items() if not (isinstance(value, float) and math.isnan(value))}
+    entry = dict(config.hyperparams)
     header = (f"# Best of {len(trials)} trials of python -m experiments.tune_residual (objective {best['objective']:.6g}"
               f" on {', '.join(args.validation)}, validation seed {args.validation_seed}); git {git_revision()}\n")
     atomic_write_text(out / "best.yml", header + yaml.safe_dump({"RIPTrack-v1-residual": entry}, sort_keys=False))

@@ -190,6 +190,12 @@ class EnvConfig:
     def _start_span(self) -> np.ndarray:
         return np.array(self.task.start_high) - self._start_low
 
+    def start_states(self, uniforms: np.ndarray) -> np.ndarray:
+        """Start states ``low + (high - low) u`` of the task's box from uniforms ``u`` in [0, 1)
+        (``(4,)`` or ``(N, 4)``): what ``rng.uniform(low, high)`` computes, without its per-call
+        checks."""
+        return self._start_low + self._start_span * uniforms
+
     @property
     def dt(self) -> float:
         """Control period [s]: physics step times decimation."""
@@ -229,10 +235,6 @@ class EnvConfig:
         ``options["params"]`` (a mapping of parameter names) overrides the drawn parameters;
         ``options["state"]`` (4 finite numbers) replaces the drawn start state.
         """
-        if not options and self._fixed_plant is not None and not self.scenario.disturbances:
-            # the common case, drawn as below without the per-call checks
-            state = self._start_low + self._start_span * rng.random(4)
-            return Episode(params=self._fixed_plant, disturbances=self.scenario.disturbance_table(rng), state=state)
         options = {} if options is None else options
         if not isinstance(options, Mapping):
             raise ValueError(f"options: expected a mapping or None, got {options!r}")
@@ -251,8 +253,7 @@ class EnvConfig:
         if "state" in options:
             state = _start_state(options["state"])
         else:
-            # low + (high - low) U[0, 1): what rng.uniform computes, without its per-call checks
-            state = self._start_low + self._start_span * rng.random(4)
+            state = self.start_states(rng.random(4))
         return Episode(params=params, disturbances=disturbances, state=state)
 
 

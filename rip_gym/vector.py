@@ -101,11 +101,13 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._pending_volts = np.zeros((n, self._delay))
         self._noise = np.zeros((n, decimation, 2))
         self._rngs: list[np.random.Generator] = []
-        self._first_noise: np.ndarray | None = None
-        self._phases: dict[str, np.ndarray] | None = None
-        self._fixed_params_info: dict[str, np.ndarray] | None = None
+        self._no_first_noise = np.zeros((n, 1, 2))
+        # read-only arrays that info shares between steps
+        self._phases = {name: _read_only(np.full(n, name)) for name in ("swing_up", "tracking")}
+        every_env = _read_only(np.ones(n, dtype=bool))  # one mask serves every key
+        self._info_masks = {f"_{key}": every_env for key in _INFO_KEYS}
         self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
-        self._info_masks: dict[str, np.ndarray] = {}
+        self._fixed_params_info: dict[str, np.ndarray] | None = None
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
@@ -261,10 +263,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         out: np.ndarray,
     ) -> None:
         """Draw new episodes for ``indices`` (each from its own generator) and observe them."""
-        reset_indices = indices
-        if self._first_noise is None or self._noise_std > 0.0:
-            self._first_noise = np.zeros((self.num_envs, 1, 2))
-        first_noise = self._first_noise
+        indices = np.asarray(indices, dtype=np.int64)
+        first_noise = np.zeros((self.num_envs, 1, 2)) if self._noise_std > 0.0 else self._no_first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
         rows_were_fixed = self._plant_is_fixed and fixed is not None
@@ -276,21 +276,19 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
             # What draw_episode draws for such a plant (the start state only), for all at once:
             # each sub-env's generator draws its own four uniforms, in the single env's order.
-            config = self.config
             uniforms = np.array([self._rngs[i].random(4) for i in indices]).reshape(-1, 4)
-            self._states[indices] = config._start_low + config._start_span * uniforms
-            indices = ()
-        for i in indices:
-            rng = self._rngs[i]
-            episode = self.config.draw_episode(rng, options)
-            if fixed is None:
-                self._param_array[i] = params_to_array(episode.params)
-            if has_disturbances:
-                self._disturbances[i] = episode.disturbances
-            self._states[i] = episode.state
-            if self._noise_std > 0.0:
-                first_noise[i, 0] = rng.standard_normal(2)
-        indices = np.asarray(reset_indices, dtype=np.int64)
+            self._states[indices] = self.config.start_states(uniforms)
+        else:
+            for i in indices:
+                rng = self._rngs[i]
+                episode = self.config.draw_episode(rng, options)
+                if fixed is None:
+                    self._param_array[i] = params_to_array(episode.params)
+                if has_disturbances:
+                    self._disturbances[i] = episode.disturbances
+                self._states[i] = episode.state
+                if self._noise_std > 0.0:
+                    first_noise[i, 0] = rng.standard_normal(2)
         if not rows_were_fixed:  # (else these rows hold the fixed plant and its coefficients)
             if fixed is not None:
                 self._param_array[indices] = fixed
@@ -316,12 +314,6 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _info(self, out: np.ndarray) -> dict[str, Any]:
         tracking_start = out[:, tr.OUT_TRACKING_START].copy()
         swinging = np.isnan(tracking_start)
-        if self._phases is None:  # read-only arrays, shared between steps
-            self._phases = {
-                name: _read_only(np.full(self.num_envs, name)) for name in ("swing_up", "tracking")
-            }
-            every_env = _read_only(np.ones(self.num_envs, dtype=bool))  # one mask serves every key
-            self._info_masks = {f"_{key}": every_env for key in _INFO_KEYS}
         if not swinging.any():
             phase = self._phases["tracking"]
         elif swinging.all():
@@ -345,21 +337,16 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _params_info(self, indices: np.ndarray) -> dict[str, Any]:
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[indices] = True
-        fixed = self.config.fixed_plant_array if self._plant_is_fixed else None
-        if fixed is not None and self._fixed_params_info is not None:
-            return {"params": dict(self._fixed_params_info), "_params": mask}
-        if fixed is not None:
+        if self._plant_is_fixed:
             # every sub-env has the same plant, in every episode: read-only columns, built once
-            table = np.repeat(fixed[:, None], self.num_envs, axis=1)
-        else:
-            # Gymnasium's convention: entries outside the mask hold the default value (0)
-            table = np.zeros((len(PARAM_NAMES), self.num_envs))
-            table[:, indices] = self._param_array[indices].T
-        columns = {name: table[k] for k, name in enumerate(PARAM_NAMES)}
-        columns["encoder_counts"] = columns["encoder_counts"].astype(np.int64)
-        if fixed is not None:
-            self._fixed_params_info = {name: _read_only(column) for name, column in columns.items()}
-        return {"params": columns, "_params": mask}
+            if self._fixed_params_info is None:
+                table = np.repeat(self.config.fixed_plant_array[:, None], self.num_envs, axis=1)
+                self._fixed_params_info = {name: _read_only(column) for name, column in _columns(table).items()}
+            return {"params": dict(self._fixed_params_info), "_params": mask}
+        # Gymnasium's convention: entries outside the mask hold the default value (0)
+        table = np.zeros((len(PARAM_NAMES), self.num_envs))
+        table[:, indices] = self._param_array[indices].T
+        return {"params": _columns(table), "_params": mask}
 
 
 _NO_INDICES = np.zeros(0, dtype=np.int64)
@@ -367,6 +354,13 @@ _INFO_KEYS = (
     "state", "measurement", "voltage", "reference", "tracking_error", "phase", "tracking_start", "time",
     "physics_error",
 )
+
+
+def _columns(table: np.ndarray) -> dict[str, np.ndarray]:
+    """Parameter name -> row of ``table`` (PARAM_NAMES x N); encoder counts as integers."""
+    columns = {name: table[k] for k, name in enumerate(PARAM_NAMES)}
+    columns["encoder_counts"] = columns["encoder_counts"].astype(np.int64)
+    return columns
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
