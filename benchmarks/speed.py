@@ -30,6 +30,7 @@ The issue's targets are printed beside each ratio; the exit status is 1 when one
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import platform
@@ -95,15 +96,33 @@ def single_env_rate(env_id: str, seconds: float, seed: int = 0, **options: Any) 
     return rate
 
 
-def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0, **options: Any) -> float:
-    """Sub-env steps per second of the native vector env (autoreset inside), after 1,000 steps
-    of warm-up, so that episodes end and reset at their steady rate."""
+def _best_seconds_per_call(call: Any, calls: int, repeats: int = 5) -> float:
+    """Wall time of one ``call()``: the best of ``repeats`` runs of ``calls`` calls [s]."""
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            call()
+        best = min(best, (time.perf_counter() - start) / calls)
+    return best
+
+
+def _warm_vector_env(env_id: str, num_envs: int, seed: int = 0, **options: Any) -> tuple[Any, list[np.ndarray]]:
+    """A native vector env after 1,000 steps of random actions (episodes end and reset at their
+    steady rate), and its 64 random actions."""
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **options)
     envs.reset(seed=seed)
     envs.action_space.seed(seed)
     actions = [envs.action_space.sample() for _ in range(64)]
     for k in range(1000):
         envs.step(actions[k % len(actions)])
+    return envs, actions
+
+
+def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0, **options: Any) -> float:
+    """Sub-env steps per second of the native vector env (autoreset inside), after the warm-up of
+    :func:`_warm_vector_env`."""
+    envs, actions = _warm_vector_env(env_id, num_envs, seed, **options)
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for action in actions:
@@ -156,13 +175,7 @@ def _ns_per_element(loop: Any, n: int = 8192, repeats: int = 200) -> float:
     x = np.random.default_rng(0).uniform(-3.0, 3.0, n)
     out = np.empty(n)
     loop(x, out)
-    best = math.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            loop(x, out)
-        best = min(best, (time.perf_counter() - start) / repeats / n * 1e9)
-    return best
+    return _best_seconds_per_call(lambda: loop(x, out), repeats) / n * 1e9
 
 
 def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
@@ -176,25 +189,7 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
     }
     libm_sincos = _ns_per_element(_libm_loop)
     limit = sum(OPERATIONS[kind] * costs[kind] for kind in OPERATIONS)
-    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=SCENARIO)
-    envs.reset(seed=0)
-    raw = envs.unwrapped
-    observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
-    out = np.empty((num_envs, tr.OUT_SIZE))
-    states, estimator, episode = raw._states.copy(), raw._estimator.copy(), raw._episode.copy()
-    commands = np.zeros((num_envs, 2))
-    arguments = (states, estimator, episode, commands, raw._noise, raw._disturbances, raw._param_array,
-                 raw._coefficients, raw._cfg, observations, out)
-    tr.step_batch(*arguments)
-    kernel = math.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(50):
-            tr.step_batch(*arguments)
-        kernel = min(kernel, (time.perf_counter() - start) / 50 / num_envs * 1e9)
-    split = {}
-    for n in sorted({1024, num_envs}):
-        split[str(n)] = step_split(n)
+    split = {str(n): step_split(n) for n in sorted({1024, num_envs})}
     return {
         "split": split,
         "operations_per_step": OPERATIONS,
@@ -202,7 +197,7 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "libm_sincos_ns": libm_sincos,
         "limit_ns_per_step": limit,
         "libm_limit_ns_per_step": limit + OPERATIONS["sincos"] * (libm_sincos - costs["sincos"]),
-        "kernel_ns_per_step": kernel,
+        "kernel_ns_per_step": split[str(num_envs)]["transition_ns"],
         "num_envs": num_envs,
     }
 
@@ -210,33 +205,32 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
 def step_split(num_envs: int) -> dict[str, float]:
     """Where one vector-env step goes [ns per env]: the whole ``step`` (random actions, episodes
     ending and resetting at their steady rate) and the compiled transition alone, on that state."""
-    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=SCENARIO)
-    envs.reset(seed=0)
-    envs.action_space.seed(0)
-    actions = [envs.action_space.sample() for _ in range(64)]
-    for k in range(1000):
-        envs.step(actions[k % len(actions)])
-    step = math.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for action in actions:
-            envs.step(action)
-        step = min(step, (time.perf_counter() - start) / len(actions) / num_envs * 1e9)
+    envs, actions = _warm_vector_env(ENV_ID, num_envs, scenario=SCENARIO)
+    cycle = itertools.cycle(actions)
+    step = _best_seconds_per_call(lambda: envs.step(next(cycle)), len(actions)) / num_envs * 1e9
     raw = envs.unwrapped
     observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
     out = np.empty((num_envs, tr.OUT_SIZE))
     arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
                  raw._noise, raw._disturbances, raw._param_array, raw._coefficients, raw._cfg, observations, out)
-    kernel = math.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(len(actions)):
-            tr.step_batch(*arguments)
-        kernel = min(kernel, (time.perf_counter() - start) / len(actions) / num_envs * 1e9)
+    kernel = _best_seconds_per_call(lambda: tr.step_batch(*arguments), len(actions)) / num_envs * 1e9
     return {"step_ns": step, "transition_ns": kernel}
 
 
 # --- controllers ---------------------------------------------------------------------------------
+
+
+def _median_step_seconds(policy: Any, observation: np.ndarray, calls: int, repeats: int) -> float:
+    """Wall time of one ``predict`` with its memory carried along: the median of ``repeats`` runs
+    of ``calls`` calls [s]."""
+    _, state = policy.predict(observation)
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            _, state = policy.predict(observation, state)
+        runs.append((time.perf_counter() - start) / calls)
+    return statistics.median(runs)
 
 
 def controller_figures(repeats: int) -> dict[str, dict[str, float]]:
@@ -255,22 +249,9 @@ def controller_figures(repeats: int) -> dict[str, dict[str, float]]:
         observation, _ = single.reset(seed=0)
         for name, build in builders.items():
             policy = build(venv)
-            _, state = policy.predict(batch)
-            batched = []
-            for _ in range(repeats):
-                start = time.perf_counter()
-                for _ in range(100):
-                    _, state = policy.predict(batch, state)
-                batched.append((time.perf_counter() - start) / 100 / n * 1e6)
-            scalar_policy = build(single)
-            _, state = scalar_policy.predict(observation)
-            scalar = []
-            for _ in range(repeats):
-                start = time.perf_counter()
-                for _ in range(5000):
-                    _, state = scalar_policy.predict(observation, state)
-                scalar.append((time.perf_counter() - start) / 5000 * 1e6)
-            figures[name] = {"batched_us_per_env": statistics.median(batched), "scalar_step_us": statistics.median(scalar)}
+            batched = _median_step_seconds(policy, batch, 100, repeats) / n * 1e6
+            scalar = _median_step_seconds(build(single), observation, 5000, repeats) * 1e6
+            figures[name] = {"batched_us_per_env": batched, "scalar_step_us": scalar}
     return figures
 
 
