@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from baselines.design import design_options
 from baselines.policies import (
     EIDLQRPolicy,
     EnergySwingUpPolicy,
@@ -83,14 +84,7 @@ def make_base(name: str, env: Any, design: Any = None, params: Any = None) -> An
     if name == "eid_lqr":
         return EIDLQRPolicy.from_env(env, params=params)
     if name == "eid_lqr_tuned":
-        try:
-            q, r, poles = design["Q_diagonal"], design["R"], design["observer_poles"]
-        except (TypeError, KeyError):
-            raise ValueError(
-                f"base_design: eid_lqr_tuned needs a mapping with Q_diagonal, R and observer_poles, got {design!r}"
-            ) from None
-        return EIDLQRPolicy.from_env(env, params=params, Q=np.diag(np.asarray(q, dtype=float)), R=float(r),
-                                     observer_poles=tuple(float(p) for p in poles))
+        return EIDLQRPolicy.from_env(env, params=params, **design_options(design, "base_design of eid_lqr_tuned"))
     if name == "swingup_eid_lqr":
         return EnergySwingUpPolicy.from_env(env, catch="eid_lqr")
     raise ValueError(f"base: expected one of {list(BASE_CONTROLLERS)}, got {name!r}")

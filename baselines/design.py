@@ -43,6 +43,7 @@ __all__ = [
     "mismatched_loop_matrix",
     "desired_input_gains",
     "design_eid_lqr",
+    "design_options",
 ]
 
 PAPER_Q = np.diag([10.0, 10.0, 10.0, 30.0])
@@ -351,3 +352,14 @@ def design_eid_lqr(
                 " move the observer poles further left"
             )
     return EIDLQRDesign(A=a, B=b, C=c, K=k, L=gain, tau=float(tau))
+
+
+def design_options(design: Any, name: str = "design") -> dict[str, Any]:
+    """The :func:`design_eid_lqr` keyword arguments ``Q``, ``R`` and ``observer_poles`` of a design
+    stored as a mapping (as ``experiments.tune_eid_lqr`` writes it): ``Q_diagonal`` (4 numbers),
+    ``R`` [1/V^2] and ``observer_poles`` (4, [1/s]). ``name`` names the mapping in the error."""
+    try:
+        q, r, poles = design["Q_diagonal"], design["R"], design["observer_poles"]
+    except (TypeError, KeyError):
+        raise ValueError(f"{name}: expected a mapping with Q_diagonal, R and observer_poles, got {design!r}") from None
+    return {"Q": np.diag(np.asarray(q, dtype=float)), "R": float(r), "observer_poles": tuple(float(p) for p in poles)}

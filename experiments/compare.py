@@ -212,6 +212,7 @@ def load_tuned(models: Path) -> dict[str, Any]:
 def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any, int | None]:
     """The policy ``name`` for the vector env ``env`` and the memory column of its d_f."""
     from baselines import EIDLQRPolicy, LQRPolicy, PDPolicy
+    from baselines.design import design_options
 
     if name == "pd":
         return PDPolicy.from_env(env), None
@@ -226,10 +227,7 @@ def make_policy(name: str, env: Any, models: str | Path = "models") -> tuple[Any
     models = Path(models)
     if name == "eid_lqr_tuned":
         design = load_tuned(models)["design"]
-        policy = EIDLQRPolicy.from_env(
-            env, Q=np.diag(design["Q_diagonal"]), R=float(design["R"]),
-            observer_poles=tuple(design["observer_poles"]),
-        )
+        policy = EIDLQRPolicy.from_env(env, **design_options(design, "eid_lqr_tuned's design"))
         return policy, 4
     if name in LEARNED or name in SWING_UP_LEARNED:
         from agents.models import agent_policy, load_agent

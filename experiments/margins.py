@@ -130,6 +130,7 @@ import numpy as np
 
 import rip_gym
 from baselines import EIDLQRPolicy, LQRPolicy, PDPolicy
+from baselines.design import design_options
 from experiments.common import (
     FALL_ANGLE,
     Controller,
@@ -418,8 +419,7 @@ def _agent(models: str, name: str) -> tuple[Any, Any]:
 
 def _tuned_policy(env: Any, design: QubeServo2Params, tuned: dict[str, Any], notes: list[str]) -> Any:
     """EID-LQR with a tuned Q, R and observer poles on the model ``design``."""
-    options = {"Q": np.diag(tuned["Q_diagonal"]), "R": float(tuned["R"]),
-               "observer_poles": tuple(tuned["observer_poles"])}
+    options = design_options(tuned, "eid_lqr_tuned's design")
     try:
         return EIDLQRPolicy.from_env(env, params=design, **options)
     except ValueError as error:

@@ -511,9 +511,6 @@ def run_job(job: Job) -> JobResult:
                 eid=key in ("3", "4", "4u", "3d"),
             )
             atomic_save_figure(figure, Path(job.figures) / f"case{key}_seed{job.seeds[0]}.png", dpi=110)
-            import matplotlib.pyplot as plt
-
-            plt.close(figure)
     return JobResult(result, rows, notes)
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 import rip_gym
 from baselines import EIDLQRPolicy
-from baselines.design import DESIGN_OBSERVER_POLES, PAPER_Q, PAPER_R
+from baselines.design import DESIGN_OBSERVER_POLES, PAPER_Q, PAPER_R, design_options
 from experiments.common import (
     Controller,
     atomic_write_json,
@@ -86,10 +86,7 @@ class Evaluator:
     def details(self, design: dict[str, Any]) -> dict[str, Any]:
         self.calls += 1
         try:
-            policy = EIDLQRPolicy.from_env(
-                self.env, Q=np.diag(design["Q_diagonal"]), R=design["R"],
-                observer_poles=tuple(design["observer_poles"]),
-            )
+            policy = EIDLQRPolicy.from_env(self.env, **design_options(design))
         except ValueError as error:
             return {"objective": 2.0, "design_error": str(error)}
         n = len(self.seeds)
