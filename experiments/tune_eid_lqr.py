@@ -11,7 +11,11 @@ paper's tau. Objective: the mean ASE (eq. 41) of ``--episodes`` 20 s episodes of
 distribution), with the same training seeds ``0 .. episodes - 1`` for every candidate (common
 random numbers); a candidate whose design fails the paper's stability conditions, or that lets
 one episode fall, scores ``1 + fall rate`` (worse than any that holds), one whose controller
-memory diverges 2. Optimizer:
+memory diverges 2. Robustness margin (``--margin-delay D``, D >= 1): a candidate must also hold
+the same episodes with D control periods of actuation delay (the ``noisy``, ``stress`` and
+``ood`` scenarios have one; a search without the margin sits at the edge of what its episodes
+allow and falls on unseen ones, see the README); a fall there adds its fall rate to the
+score. Optimizer:
 ``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
 population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget
 (printed and saved as wall time and evaluations) is of the order of a residual agent's training.
@@ -54,7 +58,7 @@ from experiments.common import (
 )
 from experiments.compare import evaluation_seeds, parse_scenarios, score
 
-__all__ = ["BOUNDS", "decode", "main", "objective", "validate"]
+__all__ = ["BOUNDS", "decode", "main", "margin_scenario", "objective", "validate"]
 
 ENV_ID = "rip_gym/RIPTrack-v1"
 EPISODE_STEPS = 20_000
@@ -85,35 +89,53 @@ PAPER_DESIGN = {"Q_diagonal": np.diag(PAPER_Q).tolist(), "R": PAPER_R, "observer
 class Evaluator:
     """The objective on fixed episodes (one vector env, reused)."""
 
-    def __init__(self, scenario: str | rip_gym.Scenario, episodes: int) -> None:
-        self.env = gym.make_vec(ENV_ID, num_envs=episodes, vectorization_mode="vector_entry_point",
-                                scenario=scenario)
+    def __init__(self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0) -> None:
+        training = rip_gym.get_scenario(scenario)
+        self.envs = [
+            gym.make_vec(ENV_ID, num_envs=episodes, vectorization_mode="vector_entry_point", scenario=each)
+            for each in [training] + ([margin_scenario(training, margin_delay)] if margin_delay else [])
+        ]
         self.seeds = list(range(episodes))
         self.calls = 0
 
     def details(self, design: dict[str, Any]) -> dict[str, Any]:
         self.calls += 1
         try:
-            policy = EIDLQRPolicy.from_env(self.env, **design_options(design))
+            policy = EIDLQRPolicy.from_env(self.envs[0], **design_options(design))
         except ValueError as error:
             return {"objective": 2.0, "design_error": str(error)}
         n = len(self.seeds)
-        try:
-            result = rollout(self.env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS)
-        except ValueError as error:  # the controller's memory diverged: the loop is unstable
-            return {"objective": 2.0, "diverged": str(error)[:200]}
-        metrics = score(result)
-        fall_rate, mean_ase = metrics["fall_rate"], metrics["ase_mean"]
-        objective = 1.0 + fall_rate if fall_rate > 0 or mean_ase is None else mean_ase
-        return {"objective": objective, "ase_mean": mean_ase, "fall_rate": fall_rate}
+        details: dict[str, Any] = {}
+        for env, key in zip(self.envs, ("fall_rate", "margin_fall_rate")):
+            try:
+                result = rollout(env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS)
+            except ValueError as error:  # the controller's memory diverged: the loop is unstable
+                return {"objective": 2.0, "diverged": str(error)[:200]}
+            metrics = score(result)
+            details.setdefault("ase_mean", metrics["ase_mean"])
+            details[key] = metrics["fall_rate"]
+            if metrics["fall_rate"] > 0:  # the margin episodes cannot make it hold
+                break
+        falls = details["fall_rate"] + details.get("margin_fall_rate", 0.0)
+        objective = 1.0 + falls if falls > 0 or details["ase_mean"] is None else details["ase_mean"]
+        return {"objective": objective, **details}
 
     def __call__(self, x: np.ndarray) -> float:
         return float(self.details(decode(x))["objective"])
 
 
-def objective(design: dict[str, Any], scenario: str = "uncertain", episodes: int = 512) -> dict[str, Any]:
-    """The objective of one design (module docstring), with its mean ASE and fall rate."""
-    return Evaluator(scenario, episodes).details(design)
+def margin_scenario(scenario: str | rip_gym.Scenario, delay: int) -> rip_gym.Scenario:
+    """``scenario`` with ``delay`` more control periods of actuation delay (the margin episodes)."""
+    base = rip_gym.get_scenario(scenario)
+    return base.replace(name=f"{base.name}+delay{delay}", actuation_delay=base.actuation_delay + delay)
+
+
+def objective(
+    design: dict[str, Any], scenario: str = "uncertain", episodes: int = 512, margin_delay: int = 0
+) -> dict[str, Any]:
+    """The objective of one design (module docstring), with its mean ASE and fall rate, and with a
+    margin its fall rate on the delayed episodes (absent when the training episodes fell)."""
+    return Evaluator(scenario, episodes, margin_delay).details(design)
 
 
 def validate(
@@ -163,6 +185,9 @@ class Args:
     """differential-evolution generations"""
     popsize: int = 8
     """population per generation, times the 6 search dimensions"""
+    margin_delay: int = 0
+    """robustness margin: a candidate must also hold the training episodes with this many control
+    periods of actuation delay (0: no margin)"""
     seed: int = 0
     """seed of the optimizer"""
     validation_scenarios: str = "uncertain,stress,ood"
@@ -182,13 +207,15 @@ class Args:
             value = getattr(self, name)
             if value < 1:
                 raise ValueError(f"--{name}: expected an integer >= 1, got {value}")
+        if self.margin_delay < 0:
+            raise ValueError(f"--margin-delay: expected an integer >= 0, got {self.margin_delay}")
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from scipy.optimize import differential_evolution  # type: ignore[import-untyped]
 
     args = parse_args(Args, argv, prog="python -m experiments.tune_eid_lqr")
-    evaluator = Evaluator(args.scenario, args.episodes)
+    evaluator = Evaluator(args.scenario, args.episodes, args.margin_delay)
     start = time.perf_counter()
     paper = evaluator.details(PAPER_DESIGN)
     rng = np.random.default_rng(args.seed)
@@ -219,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "format": FORMAT,
         "name": "eid_lqr_tuned",
         "design": design,
-        "training": {"scenario": args.scenario, "episodes": args.episodes,
+        "training": {"scenario": args.scenario, "episodes": args.episodes, "margin_delay": args.margin_delay,
                      "seeds": evaluator.seeds, **best},
         "paper_design": {"design": PAPER_DESIGN, **paper},
         "validation": validation,
