@@ -50,6 +50,25 @@ def test_objective_counts_a_fall_as_worse_than_any_ase() -> None:
     assert falls["fall_rate"] > 0 and falls["objective"] == 1.0 + falls["fall_rate"]
 
 
+def test_margin_scenario_adds_the_delay_to_the_training_scenario() -> None:
+    noisy = rip_gym.get_scenario("noisy")
+    margin = tune_eid_lqr.margin_scenario("noisy", 2)
+    assert margin.actuation_delay == noisy.actuation_delay + 2 and margin.name == "noisy+delay2"
+    assert margin.replace(name="noisy", actuation_delay=noisy.actuation_delay) == noisy
+
+
+def test_margin_counts_the_falls_of_the_delayed_episodes() -> None:
+    """The paper's design holds its episodes, but not with 10 ms of actuation delay, beyond its
+    delay margin (README, experiments.margins: a few ms): the margin makes it score as a fall,
+    and the ASE stays that of the undelayed episodes."""
+    plain = tune_eid_lqr.objective(tune_eid_lqr.PAPER_DESIGN, episodes=2)
+    short = tune_eid_lqr.objective(tune_eid_lqr.PAPER_DESIGN, episodes=2, margin_delay=1)
+    long = tune_eid_lqr.objective(tune_eid_lqr.PAPER_DESIGN, episodes=2, margin_delay=10)
+    assert "margin_fall_rate" not in plain and short["margin_fall_rate"] == 0.0
+    assert short["objective"] == plain["objective"] == plain["ase_mean"] == long["ase_mean"]
+    assert long["margin_fall_rate"] > 0 and long["objective"] == 1.0 + long["margin_fall_rate"]
+
+
 def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
     result = tune_eid_lqr.main(["--out", str(tmp_path), "--episodes", "2", "--maxiter", "1", "--popsize", "1",
                                 "--validation-scenarios", "uncertain,ood", "--validation-episodes", "2"])
@@ -62,13 +81,13 @@ def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
         assert set(validation[name]) == {"uncertain", "ood"}
         for row in validation[name].values():
             assert row["episodes"] == 2 and 0 <= row["falls"] <= 2
-    assert written["training"]["seeds"] == [0, 1]
+    assert written["training"]["seeds"] == [0, 1] and written["training"]["margin_delay"] == 0
 
 
 @pytest.mark.parametrize(
     "option, value",
     [("--validation-scenarios", "bogus"), ("--validation-episodes", "0"), ("--validation-seed", "-1"),
-     ("--episodes", "0")],
+     ("--episodes", "0"), ("--margin-delay", "-1")],
 )
 def test_bad_arguments_name_the_option(option: str, value: str, tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
