@@ -11,11 +11,12 @@ paper's tau. Objective: the mean ASE (eq. 41) of ``--episodes`` 20 s episodes of
 distribution), with the same training seeds ``0 .. episodes - 1`` for every candidate (common
 random numbers); a candidate whose design fails the paper's stability conditions, or that lets
 one episode fall, scores ``1 + fall rate`` (worse than any that holds), one whose controller
-memory diverges 2. Robustness margin (``--margin-delay D``, D >= 1): a candidate must also hold
-the same episodes with D control periods of actuation delay (the ``noisy``, ``stress`` and
-``ood`` scenarios have one; a search without the margin sits at the edge of what its episodes
-allow and falls on unseen ones, see the README); a fall there adds its fall rate to the
-score. Optimizer:
+memory diverges 2. Robustness margins (a search without one sits at the edge of what its
+episodes allow and falls on unseen ones, see the README): the candidate must also hold the same
+episodes (same plants) with ``--margin-delay D`` control periods of actuation delay (the
+``noisy``, ``stress`` and ``ood`` scenarios have one) and, with ``--margin-edge``, each started
+at the edge of the start box (the largest start tilt, 0.349 rad, with the drawn sign); a fall
+there adds its fall rate to the score. Optimizer:
 ``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
 population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget
 (printed and saved as wall time and evaluations) is of the order of a residual agent's training.
@@ -58,7 +59,7 @@ from experiments.common import (
 )
 from experiments.compare import evaluation_seeds, parse_scenarios, score
 
-__all__ = ["BOUNDS", "decode", "main", "margin_scenario", "objective", "validate"]
+__all__ = ["BOUNDS", "decode", "edge_states", "main", "margin_scenario", "objective", "validate"]
 
 ENV_ID = "rip_gym/RIPTrack-v1"
 EPISODE_STEPS = 20_000
@@ -89,13 +90,18 @@ PAPER_DESIGN = {"Q_diagonal": np.diag(PAPER_Q).tolist(), "R": PAPER_R, "observer
 class Evaluator:
     """The objective on fixed episodes (one vector env, reused)."""
 
-    def __init__(self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0) -> None:
+    def __init__(
+        self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0, margin_edge: bool = False
+    ) -> None:
         training = rip_gym.get_scenario(scenario)
+        self.seeds = list(range(episodes))
         self.envs = [
             gym.make_vec(ENV_ID, num_envs=episodes, vectorization_mode="vector_entry_point", scenario=each)
-            for each in [training] + ([margin_scenario(training, margin_delay)] if margin_delay else [])
+            for each in [training] + ([margin_scenario(training, margin_delay)] if margin_delay or margin_edge else [])
         ]
-        self.seeds = list(range(episodes))
+        self.reset_options: list[dict[str, Any] | None] = [None] * len(self.envs)
+        if margin_edge:
+            self.reset_options[1] = {"state": edge_states(self.envs[1], self.seeds)}
         self.calls = 0
 
     def details(self, design: dict[str, Any]) -> dict[str, Any]:
@@ -106,9 +112,10 @@ class Evaluator:
             return {"objective": 2.0, "design_error": str(error)}
         n = len(self.seeds)
         details: dict[str, Any] = {}
-        for env, key in zip(self.envs, ("fall_rate", "margin_fall_rate")):
+        for env, options, key in zip(self.envs, self.reset_options, ("fall_rate", "margin_fall_rate")):
             try:
-                result = rollout(env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS)
+                result = rollout(env, [Controller(policy, slice(0, n))], self.seeds, EPISODE_STEPS,
+                                 reset_options=options)
             except ValueError as error:  # the controller's memory diverged: the loop is unstable
                 return {"objective": 2.0, "diverged": str(error)[:200]}
             metrics = score(result)
@@ -130,12 +137,22 @@ def margin_scenario(scenario: str | rip_gym.Scenario, delay: int) -> rip_gym.Sce
     return base.replace(name=f"{base.name}+delay{delay}", actuation_delay=base.actuation_delay + delay)
 
 
+def edge_states(env: Any, seeds: Sequence[int]) -> np.ndarray:
+    """The start states ``env`` draws for ``seeds``, each tilted to the edge of the start box:
+    ``alpha = +-`` its largest start tilt [rad], with the sign of the drawn tilt (N, 4)."""
+    states = np.array(env.reset(seed=list(seeds))[1]["state"], dtype=np.float64)
+    edge = float(env.unwrapped.config.task.start_high[1])
+    states[:, 1] = np.where(states[:, 1] < 0.0, -edge, edge)
+    return states
+
+
 def objective(
-    design: dict[str, Any], scenario: str = "uncertain", episodes: int = 512, margin_delay: int = 0
+    design: dict[str, Any], scenario: str = "uncertain", episodes: int = 512, margin_delay: int = 0,
+    margin_edge: bool = False,
 ) -> dict[str, Any]:
     """The objective of one design (module docstring), with its mean ASE and fall rate, and with a
-    margin its fall rate on the delayed episodes (absent when the training episodes fell)."""
-    return Evaluator(scenario, episodes, margin_delay).details(design)
+    margin its fall rate on the margin episodes (absent when the training episodes fell)."""
+    return Evaluator(scenario, episodes, margin_delay, margin_edge).details(design)
 
 
 def validate(
@@ -188,6 +205,10 @@ class Args:
     margin_delay: int = 0
     """robustness margin: a candidate must also hold the training episodes with this many control
     periods of actuation delay (0: no margin)"""
+    margin_edge: bool = False
+    """robustness margin: a candidate must also hold the training episodes started at the edge
+    of the start box (|alpha| = 0.349 rad, the sign and the rest of each drawn state kept; with
+    --margin-delay, delayed as well)"""
     seed: int = 0
     """seed of the optimizer"""
     validation_scenarios: str = "uncertain,stress,ood"
@@ -215,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from scipy.optimize import differential_evolution  # type: ignore[import-untyped]
 
     args = parse_args(Args, argv, prog="python -m experiments.tune_eid_lqr")
-    evaluator = Evaluator(args.scenario, args.episodes, args.margin_delay)
+    evaluator = Evaluator(args.scenario, args.episodes, args.margin_delay, args.margin_edge)
     start = time.perf_counter()
     paper = evaluator.details(PAPER_DESIGN)
     rng = np.random.default_rng(args.seed)
@@ -247,6 +268,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "name": "eid_lqr_tuned",
         "design": design,
         "training": {"scenario": args.scenario, "episodes": args.episodes, "margin_delay": args.margin_delay,
+                     "margin_edge": args.margin_edge,
                      "seeds": evaluator.seeds, **best},
         "paper_design": {"design": PAPER_DESIGN, **paper},
         "validation": validation,

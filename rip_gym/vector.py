@@ -48,6 +48,10 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     **options
         The single env's keyword arguments (``scenario``, ``params``, ``observation``,
         ``decimation``, ...).
+
+    ``reset`` takes the single env's options (``state``, ``params``), applied to every sub-env
+    reset, plus ``reset_mask`` (bool (N,): the sub-envs to reset); ``state`` may also be an
+    (N, 4) array, one start state per sub-env (a row's plant is still drawn from its seed).
     """
 
     metadata: dict[str, Any] = {
@@ -264,6 +268,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ) -> None:
         """Draw new episodes for ``indices`` (each from its own generator) and observe them."""
         indices = np.asarray(indices, dtype=np.int64)
+        row_states = _row_states(options["state"], self.num_envs) if "state" in options else None
         first_noise = np.zeros((self.num_envs, 1, 2)) if self._noise_std > 0.0 else self._no_first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
@@ -281,7 +286,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         else:
             for i in indices:
                 rng = self._rngs[i]
-                episode = self.config.draw_episode(rng, options)
+                row_options = options if row_states is None else {**options, "state": row_states[i]}
+                episode = self.config.draw_episode(rng, row_options)
                 if fixed is None:
                     self._param_array[i] = params_to_array(episode.params)
                 if has_disturbances:
@@ -378,3 +384,21 @@ class RIPSwingUpVectorEnv(RotaryPendulumVectorEnv):
     """Vector version of :class:`rip_gym.env.RIPSwingUpEnv`."""
 
     task = SWING_UP_TASK
+
+
+def _row_states(value: Any, num_envs: int) -> np.ndarray | None:
+    """The (N, 4) start states of a per-sub-env ``options["state"]``, or None for one state."""
+    try:
+        states = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        states = None
+    if states is not None and states.ndim != 2:
+        return None  # one state for every sub-env, checked as the single env checks it
+    if states is None or states.shape != (num_envs, 4) or not np.all(np.isfinite(states)):
+        shape = "ragged" if states is None else f"shape {states.shape}"
+        raise ValueError(
+            f"options['state']: expected 4 finite numbers or a ({num_envs}, 4) array of finite "
+            f"numbers, one row per sub-env, got {shape}"
+            + ("" if states is None or states.shape != (num_envs, 4) else " with non-finite values")
+        )
+    return states

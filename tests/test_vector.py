@@ -464,6 +464,31 @@ def test_reset_state_and_params_options_apply_to_every_sub_env() -> None:
         vec.reset(options={"state": [0.0, 0.0]})
 
 
+def test_reset_state_option_gives_each_sub_env_its_row() -> None:
+    """An (N, 4) ``state`` starts sub-env i at row i, with the plant its seed draws: what the
+    single env gives for that seed and state."""
+    vec = make_vec(TRACK_ID, 3, scenario="uncertain", observation="state")
+    starts = np.array([[0.0, 0.3, 0.0, 0.0], [0.01, -0.349, 0.02, 0.0], [0.0, 0.0, 0.0, 0.1]])
+    observations, info = vec.reset(seed=[5, 6, 7], options={"state": starts})
+    np.testing.assert_array_equal(info["state"], starts)
+    single = gym.make(TRACK_ID, scenario="uncertain", observation="state")
+    for i, seed in enumerate([5, 6, 7]):
+        observation, single_info = single.reset(seed=seed, options={"state": starts[i]})
+        np.testing.assert_array_equal(observations[i], observation)
+        assert info["params"]["pendulum_mass"][i] == single_info["params"]["pendulum_mass"]
+
+
+@pytest.mark.parametrize("states", [np.zeros((2, 4)), np.zeros((3, 3)), [[0.0] * 4, [0.0] * 3, [0.0] * 4],
+                                    np.full((3, 4), np.nan)])
+def test_bad_per_sub_env_states_raise_and_change_nothing(states: Any) -> None:
+    vec, untouched = make_vec(TRACK_ID, 3, observation="state"), make_vec(TRACK_ID, 3, observation="state")
+    vec.reset(seed=0)
+    untouched.reset(seed=0)
+    with pytest.raises(ValueError, match=r"options\['state'\].*\(3, 4\)"):
+        vec.reset(options={"state": states})
+    np.testing.assert_array_equal(vec.step(np.zeros((3, 1)))[0], untouched.step(np.zeros((3, 1)))[0])
+
+
 def test_physics_error_terminates_one_sub_env() -> None:
     """A sub-env whose state blows up terminates with ``physics_error`` set, keeps a finite
     state, and the next step autoresets it."""
