@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -69,6 +70,34 @@ def test_margin_counts_the_falls_of_the_delayed_episodes() -> None:
     assert long["margin_fall_rate"] > 0 and long["objective"] == 1.0 + long["margin_fall_rate"]
 
 
+def test_edge_states_tilt_each_drawn_start_to_the_edge_of_the_start_box() -> None:
+    env = gym.make_vec(tune_eid_lqr.ENV_ID, num_envs=4, vectorization_mode="vector_entry_point",
+                       scenario="uncertain")
+    drawn = env.reset(seed=[0, 1, 2, 3])[1]["state"]
+    edge = tune_eid_lqr.edge_states(env, [0, 1, 2, 3])
+    assert rip_gym.env.TRACK_TASK.start_high[1] == pytest.approx(0.349, abs=5e-4)
+    np.testing.assert_array_equal(edge[:, 1], np.sign(drawn[:, 1]) * rip_gym.env.TRACK_TASK.start_high[1])
+    np.testing.assert_array_equal(edge[:, [0, 2, 3]], drawn[:, [0, 2, 3]])
+
+
+def test_edge_margin_runs_the_training_plants_from_the_edge() -> None:
+    """The margin episodes have the training episodes' plants and the edge start states, and a
+    design that holds the training episodes but not from the edge scores as a fall (the example
+    design was found by sampling the search space)."""
+    evaluator = tune_eid_lqr.Evaluator("uncertain", 2, margin_edge=True)
+    training, margin = (env.reset(seed=evaluator.seeds, options=options)[1]
+                        for env, options in zip(evaluator.envs, evaluator.reset_options))
+    for name, values in training["params"].items():
+        np.testing.assert_array_equal(margin["params"][name], values)
+    np.testing.assert_array_equal(np.abs(margin["state"][:, 1]), rip_gym.env.TRACK_TASK.start_high[1])
+    example = {"Q_diagonal": [582.44, 15.71, 87.48, 0.43], "R": 8.026,
+               "observer_poles": [0.543 * p for p in tune_eid_lqr.DESIGN_OBSERVER_POLES]}
+    plain = tune_eid_lqr.objective(example, episodes=2)
+    edge = evaluator.details(example)
+    assert plain["fall_rate"] == edge["fall_rate"] == 0.0 and plain["objective"] == edge["ase_mean"]
+    assert edge["margin_fall_rate"] > 0 and edge["objective"] == 1.0 + edge["margin_fall_rate"]
+
+
 def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
     result = tune_eid_lqr.main(["--out", str(tmp_path), "--episodes", "2", "--maxiter", "1", "--popsize", "1",
                                 "--validation-scenarios", "uncertain,ood", "--validation-episodes", "2"])
@@ -82,6 +111,7 @@ def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
         for row in validation[name].values():
             assert row["episodes"] == 2 and 0 <= row["falls"] <= 2
     assert written["training"]["seeds"] == [0, 1] and written["training"]["margin_delay"] == 0
+    assert written["training"]["margin_edge"] is False
 
 
 @pytest.mark.parametrize(
