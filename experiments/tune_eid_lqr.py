@@ -11,12 +11,13 @@ paper's tau. Objective: the mean ASE (eq. 41) of ``--episodes`` 20 s episodes of
 distribution), with the same training seeds ``0 .. episodes - 1`` for every candidate (common
 random numbers); a candidate whose design fails the paper's stability conditions, or that lets
 one episode fall, scores ``1 + fall rate`` (worse than any that holds), one whose controller
-memory diverges 2. Robustness margins (a search without one sits at the edge of what its
-episodes allow and falls on unseen ones, see the README): the candidate must also hold the same
-episodes (same plants) with ``--margin-delay D`` control periods of actuation delay (the
-``noisy``, ``stress`` and ``ood`` scenarios have one) and, with ``--margin-edge``, each started
-at the edge of the start box (the largest start tilt, 0.349 rad, with the drawn sign); a fall
-there adds its fall rate to the score. Optimizer:
+memory diverges 2. Robustness margin (a search without one sits at the edge of what its
+episodes allow and falls on unseen ones, see the README): the candidate must also hold the
+margin episodes, the same plants with ``--margin-delay D`` (default 1) more control periods of
+actuation delay (the ``noisy``, ``stress`` and ``ood`` scenarios have one) and, with
+``--margin-edge`` (the default), each started at the edge of the start box (the largest start
+tilt, 0.349 rad, with the drawn sign); a fall there adds its fall rate to the score
+(``--margin-delay 0 --no-margin-edge``: no margin episodes). Optimizer:
 ``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
 population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget
 (printed and saved as wall time and evaluations) is of the order of a residual agent's training.
@@ -202,13 +203,13 @@ class Args:
     """differential-evolution generations"""
     popsize: int = 8
     """population per generation, times the 6 search dimensions"""
-    margin_delay: int = 0
+    margin_delay: int = 1
     """robustness margin: a candidate must also hold the training episodes with this many control
-    periods of actuation delay (0: no margin)"""
-    margin_edge: bool = False
+    periods of actuation delay (0: no such margin)"""
+    margin_edge: bool = True
     """robustness margin: a candidate must also hold the training episodes started at the edge
     of the start box (|alpha| = 0.349 rad, the sign and the rest of each drawn state kept; with
-    --margin-delay, delayed as well)"""
+    --margin-delay, delayed as well); --no-margin-edge drops it"""
     seed: int = 0
     """seed of the optimizer"""
     validation_scenarios: str = "uncertain,stress,ood"

@@ -110,8 +110,8 @@ def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
         assert set(validation[name]) == {"uncertain", "ood"}
         for row in validation[name].values():
             assert row["episodes"] == 2 and 0 <= row["falls"] <= 2
-    assert written["training"]["seeds"] == [0, 1] and written["training"]["margin_delay"] == 0
-    assert written["training"]["margin_edge"] is False
+    assert written["training"]["seeds"] == [0, 1]
+    assert written["training"]["margin_delay"] == 1 and written["training"]["margin_edge"] is True
 
 
 @pytest.mark.parametrize(
