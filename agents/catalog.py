@@ -31,6 +31,11 @@ def _row(name: str, data: dict[str, Any]) -> str:
         training = data["training"]
         what = f"EID-LQR, Q/R/poles by {data['search']['optimizer']} ({data['search']['evaluations']} evaluations)"
         budget = f"{data['search']['evaluations']} x {training['episodes']} episodes"
+        delay = training.get("margin_delay", 0)
+        margins = [text for text, on in (("edge start", training.get("margin_edge", False)),
+                                         (f"{delay} period{'s' if delay > 1 else ''} of delay", delay > 0)) if on]
+        if margins:
+            budget += f" (+ as many margin episodes: {' and '.join(margins)})"
         objective = f"mean ASE {training['ase_mean']:.4g} on its {training['episodes']} training episodes"
         validation = data.get("validation")
         if validation:
