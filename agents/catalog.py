@@ -32,8 +32,8 @@ def _row(name: str, data: dict[str, Any]) -> str:
         what = f"EID-LQR, Q/R/poles by {data['search']['optimizer']} ({data['search']['evaluations']} evaluations)"
         budget = f"{data['search']['evaluations']} x {training['episodes']} episodes"
         delay = training.get("margin_delay", 0)
-        margins = [text for text, on in (("edge start", training.get("margin_edge", False)),
-                                         (f"{delay} period{'s' if delay > 1 else ''} of delay", delay > 0)) if on]
+        margins = (["edge start"] if training.get("margin_edge", False) else []) + (
+            [f"{delay} period{'s' if delay > 1 else ''} of delay"] if delay > 0 else [])
         if margins:
             budget += f" (+ as many margin episodes: {' and '.join(margins)})"
         objective = f"mean ASE {training['ase_mean']:.4g} on its {training['episodes']} training episodes"

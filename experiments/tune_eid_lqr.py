@@ -95,10 +95,13 @@ class Evaluator:
         self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0, margin_edge: bool = False
     ) -> None:
         training = rip_gym.get_scenario(scenario)
+        scenarios = [training]
+        if margin_delay or margin_edge:
+            scenarios.append(margin_scenario(training, margin_delay) if margin_delay else training)
         self.seeds = list(range(episodes))
         self.envs = [
             gym.make_vec(ENV_ID, num_envs=episodes, vectorization_mode="vector_entry_point", scenario=each)
-            for each in [training] + ([margin_scenario(training, margin_delay)] if margin_delay or margin_edge else [])
+            for each in scenarios
         ]
         self.reset_options: list[dict[str, Any] | None] = [None] * len(self.envs)
         if margin_edge:

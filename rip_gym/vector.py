@@ -391,14 +391,14 @@ def _row_states(value: Any, num_envs: int) -> np.ndarray | None:
     try:
         states = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        states = None
-    if states is not None and states.ndim != 2:
-        return None  # one state for every sub-env, checked as the single env checks it
-    if states is None or states.shape != (num_envs, 4) or not np.all(np.isfinite(states)):
-        shape = "ragged" if states is None else f"shape {states.shape}"
-        raise ValueError(
-            f"options['state']: expected 4 finite numbers or a ({num_envs}, 4) array of finite "
-            f"numbers, one row per sub-env, got {shape}"
-            + ("" if states is None or states.shape != (num_envs, 4) else " with non-finite values")
-        )
-    return states
+        problem = "a ragged sequence"
+    else:
+        if states.ndim != 2:
+            return None  # one state for every sub-env, checked as the single env checks it
+        if states.shape == (num_envs, 4) and np.all(np.isfinite(states)):
+            return states
+        problem = f"shape {states.shape}" if states.shape != (num_envs, 4) else "non-finite values"
+    raise ValueError(
+        f"options['state']: expected 4 finite numbers or a ({num_envs}, 4) array of finite numbers, "
+        f"one row per sub-env, got {problem}"
+    )
