@@ -16,8 +16,11 @@ episodes allow and falls on unseen ones, see the README): the candidate must als
 margin episodes, the same plants with ``--margin-delay D`` (default 1) more control periods of
 actuation delay (the ``noisy``, ``stress`` and ``ood`` scenarios have one) and, with
 ``--margin-edge`` (the default), each started at the edge of the start box (the largest start
-tilt, 0.349 rad, with the drawn sign); a fall there adds its fall rate to the score
-(``--margin-delay 0 --no-margin-edge``: no margin episodes). Optimizer:
+tilt, 0.349 rad, with the drawn sign) and, with ``--margin-corners`` (the default), each plant
+moved to the corner of the training scenario's parameter box on the side it was drawn (every
+randomized parameter at ``nominal * (1 +- range)``: the plants with the least control authority
+are among them); a fall there adds its fall rate to the score (``--margin-delay 0
+--no-margin-edge --no-margin-corners``: no margin episodes). Optimizer:
 ``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
 population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget
 (printed and saved as wall time and evaluations) is of the order of a residual agent's training.
@@ -60,7 +63,7 @@ from experiments.common import (
 )
 from experiments.compare import evaluation_seeds, parse_scenarios, score
 
-__all__ = ["BOUNDS", "decode", "edge_states", "main", "margin_scenario", "objective", "validate"]
+__all__ = ["BOUNDS", "corner_params", "decode", "edge_states", "main", "margin_scenario", "objective", "validate"]
 
 ENV_ID = "rip_gym/RIPTrack-v1"
 EPISODE_STEPS = 20_000
@@ -92,11 +95,12 @@ class Evaluator:
     """The objective on fixed episodes (one vector env, reused)."""
 
     def __init__(
-        self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0, margin_edge: bool = False
+        self, scenario: str | rip_gym.Scenario, episodes: int, margin_delay: int = 0, margin_edge: bool = False,
+        margin_corners: bool = False,
     ) -> None:
         training = rip_gym.get_scenario(scenario)
         scenarios = [training]
-        if margin_delay or margin_edge:
+        if margin_delay or margin_edge or margin_corners:
             scenarios.append(margin_scenario(training, margin_delay) if margin_delay else training)
         self.seeds = list(range(episodes))
         self.envs = [
@@ -104,8 +108,12 @@ class Evaluator:
             for each in scenarios
         ]
         self.reset_options: list[dict[str, Any] | None] = [None] * len(self.envs)
+        if margin_edge or margin_corners:
+            self.reset_options[1] = {}
         if margin_edge:
-            self.reset_options[1] = {"state": edge_states(self.envs[1], self.seeds)}
+            self.reset_options[1]["state"] = edge_states(self.envs[1], self.seeds)
+        if margin_corners:
+            self.reset_options[1]["params"] = corner_params(self.envs[1], self.seeds)
         self.calls = 0
 
     def details(self, design: dict[str, Any]) -> dict[str, Any]:
@@ -150,13 +158,32 @@ def edge_states(env: Any, seeds: Sequence[int]) -> np.ndarray:
     return states
 
 
+def corner_params(env: Any, seeds: Sequence[int]) -> list[dict[str, float]]:
+    """The plants ``env`` draws for ``seeds``, each moved to the corner of its scenario's
+    parameter box on the side it was drawn: every randomized parameter at ``nominal * (1 + range)``
+    if drawn above its nominal value, ``nominal * (1 - range)`` if below, with the effects the
+    scenario turns off still off. One mapping of the randomized parameters per seed (the vector
+    env's per-sub-env ``options["params"]``)."""
+    drawn = env.reset(seed=list(seeds))[1]["params"]
+    config = env.unwrapped.config
+    nominal, ranges = config.params, config.scenario.randomize
+    corners = []
+    for i in range(len(seeds)):
+        sides = {name: np.sign(drawn[name][i] - getattr(nominal, name)) for name in ranges}
+        corner = nominal.replace(**{name: getattr(nominal, name) * (1.0 + sides[name] * spread)
+                                    for name, spread in ranges.items()})
+        corner = config.scenario.switch_effects(corner)
+        corners.append({name: float(getattr(corner, name)) for name in ranges})
+    return corners
+
+
 def objective(
     design: dict[str, Any], scenario: str = "uncertain", episodes: int = 512, margin_delay: int = 0,
-    margin_edge: bool = False,
+    margin_edge: bool = False, margin_corners: bool = False,
 ) -> dict[str, Any]:
     """The objective of one design (module docstring), with its mean ASE and fall rate, and with a
     margin its fall rate on the margin episodes (absent when the training episodes fell)."""
-    return Evaluator(scenario, episodes, margin_delay, margin_edge).details(design)
+    return Evaluator(scenario, episodes, margin_delay, margin_edge, margin_corners).details(design)
 
 
 def validate(
@@ -213,6 +240,11 @@ class Args:
     """robustness margin: a candidate must also hold the training episodes started at the edge
     of the start box (|alpha| = 0.349 rad, the sign and the rest of each drawn state kept; with
     --margin-delay, delayed as well); --no-margin-edge drops it"""
+    margin_corners: bool = True
+    """robustness margin: a candidate must also hold the training episodes with each plant moved
+    to the corner of the training scenario's parameter box on the side it was drawn (with
+    --margin-edge and --margin-delay, started at the edge and delayed as well);
+    --no-margin-corners drops it"""
     seed: int = 0
     """seed of the optimizer"""
     validation_scenarios: str = "uncertain,stress,ood"
@@ -240,7 +272,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from scipy.optimize import differential_evolution  # type: ignore[import-untyped]
 
     args = parse_args(Args, argv, prog="python -m experiments.tune_eid_lqr")
-    evaluator = Evaluator(args.scenario, args.episodes, args.margin_delay, args.margin_edge)
+    evaluator = Evaluator(args.scenario, args.episodes, args.margin_delay, args.margin_edge, args.margin_corners)
     start = time.perf_counter()
     paper = evaluator.details(PAPER_DESIGN)
     rng = np.random.default_rng(args.seed)
@@ -272,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "name": "eid_lqr_tuned",
         "design": design,
         "training": {"scenario": args.scenario, "episodes": args.episodes, "margin_delay": args.margin_delay,
-                     "margin_edge": args.margin_edge,
+                     "margin_edge": args.margin_edge, "margin_corners": args.margin_corners,
                      "seeds": evaluator.seeds, **best},
         "paper_design": {"design": PAPER_DESIGN, **paper},
         "validation": validation,

@@ -51,7 +51,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     ``reset`` takes the single env's options (``state``, ``params``), applied to every sub-env
     reset, plus ``reset_mask`` (bool (N,): the sub-envs to reset); ``state`` may also be an
-    (N, 4) array, one start state per sub-env (a row's plant is still drawn from its seed).
+    (N, 4) array, one start state per sub-env (a row's plant is still drawn from its seed), and
+    ``params`` a sequence of N mappings, one set of parameter overrides per sub-env.
     """
 
     metadata: dict[str, Any] = {
@@ -269,6 +270,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """Draw new episodes for ``indices`` (each from its own generator) and observe them."""
         indices = np.asarray(indices, dtype=np.int64)
         row_states = _row_states(options["state"], self.num_envs) if "state" in options else None
+        row_params = self._row_params(options["params"]) if "params" in options else None
         first_noise = np.zeros((self.num_envs, 1, 2)) if self._noise_std > 0.0 else self._no_first_noise
         tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
@@ -286,7 +288,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         else:
             for i in indices:
                 rng = self._rngs[i]
-                row_options = options if row_states is None else {**options, "state": row_states[i]}
+                row_options = dict(options)
+                if row_states is not None:
+                    row_options["state"] = row_states[i]
+                if row_params is not None:
+                    row_options["params"] = row_params[i]
                 episode = self.config.draw_episode(rng, row_options)
                 if fixed is None:
                     self._param_array[i] = params_to_array(episode.params)
@@ -307,6 +313,24 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             indices, self._states, self._estimator, self._episode,
             first_noise, self._param_array, self._cfg, observations, out,
         )
+
+    def _row_params(self, value: Any) -> list[Mapping[str, Any]] | None:
+        """The N parameter overrides of a per-sub-env ``options["params"]`` (each checked before any
+        sub-env is reset), or None for one mapping that every sub-env takes."""
+        if isinstance(value, Mapping):
+            return None
+        rows = list(value) if isinstance(value, (list, tuple)) else None
+        if rows is None or len(rows) != self.num_envs or not all(isinstance(row, Mapping) for row in rows):
+            raise ValueError(
+                f"options['params']: expected a mapping of parameter names to values or a sequence of "
+                f"{self.num_envs} such mappings, one per sub-env, got {value!r}"
+            )
+        for i, row in enumerate(rows):
+            try:
+                self.config.params.replace(**dict(row))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"options['params'][{i}]: {error}") from error
+        return rows
 
     def _draw_step_noise(self) -> np.ndarray:
         """Encoder noise for this step; sub-envs about to be reset draw nothing (as a single env)."""
