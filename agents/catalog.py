@@ -33,9 +33,11 @@ def _row(name: str, data: dict[str, Any]) -> str:
         budget = f"{data['search']['evaluations']} x {training['episodes']} episodes"
         delay = training.get("margin_delay", 0)
         margins = (["edge start"] if training.get("margin_edge", False) else []) + (
+            ["corner plants"] if training.get("margin_corners", False) else []) + (
             [f"{delay} period{'s' if delay > 1 else ''} of delay"] if delay > 0 else [])
         if margins:
-            budget += f" (+ as many margin episodes: {' and '.join(margins)})"
+            listed = margins[0] if len(margins) == 1 else f"{', '.join(margins[:-1])} and {margins[-1]}"
+            budget += f" (+ as many margin episodes: {listed})"
         objective = f"mean ASE {training['ase_mean']:.4g} on its {training['episodes']} training episodes"
         validation = data.get("validation")
         if validation:

@@ -513,14 +513,19 @@ def test_catalog_gives_the_tuned_controllers_budget_with_its_margin_episodes(tmp
     from agents.catalog import main
 
     shipped = json.loads((Path(__file__).resolve().parents[1] / "models/eid_lqr_tuned/controller.json").read_text())
-    for name, margin_edge, margin_delay in [("plain", False, 0), ("edge", True, 2)]:
+    for name, margin_edge, margin_corners, margin_delay in [("plain", False, False, 0), ("edge", True, False, 2),
+                                                            ("corners", True, True, 1)]:
         (tmp_path / name).mkdir()
-        data = {**shipped, "training": {**shipped["training"], "margin_edge": margin_edge, "margin_delay": margin_delay}}
+        data = {**shipped, "search": {**shipped["search"], "evaluations": 626},
+                "training": {**shipped["training"], "margin_edge": margin_edge, "margin_corners": margin_corners,
+                             "margin_delay": margin_delay}}
         (tmp_path / name / "controller.json").write_text(json.dumps(data))
     main([str(tmp_path)])
     rows = {line.split(" | ")[0]: line for line in (tmp_path / "README.md").read_text().splitlines()}
     assert "| 626 x 512 episodes |" in rows["| `plain`"]
     assert "| 626 x 512 episodes (+ as many margin episodes: edge start and 2 periods of delay) |" in rows["| `edge`"]
+    assert ("| 626 x 512 episodes (+ as many margin episodes: edge start, corner plants and 1 period of delay) |"
+            in rows["| `corners`"])
 
 
 def test_compare_swing_up_task(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

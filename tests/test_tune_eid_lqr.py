@@ -98,6 +98,43 @@ def test_edge_margin_runs_the_training_plants_from_the_edge() -> None:
     assert edge["margin_fall_rate"] > 0 and edge["objective"] == 1.0 + edge["margin_fall_rate"]
 
 
+def test_corner_params_move_each_drawn_plant_to_the_corner_of_its_box() -> None:
+    """Every randomized parameter at nominal * (1 +- range), on the side it was drawn; an effect
+    the scenario turns off stays off."""
+    scenario = rip_gym.get_scenario("uncertain").replace(name="uncertain-frictionless", friction=False)
+    env = gym.make_vec(tune_eid_lqr.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", scenario=scenario)
+    drawn = env.reset(seed=[0, 1, 2])[1]["params"]
+    corners = tune_eid_lqr.corner_params(env, [0, 1, 2])
+    nominal = env.unwrapped.config.params
+    for i, corner in enumerate(corners):
+        assert set(corner) == set(scenario.randomize)
+        for name, spread in scenario.randomize.items():
+            value, base = getattr(nominal, name), getattr(scenario.switch_effects(nominal), name)
+            if base == 0.0:  # switched off (or zero): stays as the scenario has it
+                assert corner[name] == 0.0
+            else:
+                side = np.sign(drawn[name][i] - value)
+                assert side != 0 and corner[name] == pytest.approx(value * (1 + side * spread), rel=1e-12)
+    applied = env.reset(seed=[0, 1, 2], options={"params": corners})[1]["params"]
+    for name in scenario.randomize:
+        np.testing.assert_array_equal(applied[name], [corner[name] for corner in corners])
+
+
+def test_corner_margin_scores_a_fall_on_a_corner_plant_from_the_edge() -> None:
+    """The search before the corner margin picked a design (below) that holds its training episodes
+    and their edge and delayed copies, but loses training seed 0's plant at the corner of the box:
+    with --margin-corners that is a fall."""
+    design = {"Q_diagonal": [1706.2343223366108, 0.13951589533636832, 1.5624561481756936, 76.24727941220226],
+              "R": 1.3295499717854595,
+              "observer_poles": [-159.8968566602525, -191.87622799230297, -223.85559932435348, -255.83497065640398]}
+    edge = tune_eid_lqr.Evaluator("uncertain", 1, margin_delay=1, margin_edge=True).details(design)
+    corner = tune_eid_lqr.Evaluator("uncertain", 1, margin_delay=1, margin_edge=True, margin_corners=True)
+    assert corner.reset_options[1]["params"] == tune_eid_lqr.corner_params(corner.envs[1], [0])
+    scored = corner.details(design)
+    assert edge["fall_rate"] == edge["margin_fall_rate"] == 0.0 and edge["objective"] == scored["ase_mean"]
+    assert scored["margin_fall_rate"] == 1.0 and scored["objective"] == 2.0
+
+
 def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
     result = tune_eid_lqr.main(["--out", str(tmp_path), "--episodes", "2", "--maxiter", "1", "--popsize", "1",
                                 "--validation-scenarios", "uncertain,ood", "--validation-episodes", "2"])
@@ -112,6 +149,7 @@ def test_main_writes_the_design_and_its_validation(tmp_path: Path) -> None:
             assert row["episodes"] == 2 and 0 <= row["falls"] <= 2
     assert written["training"]["seeds"] == [0, 1]
     assert written["training"]["margin_delay"] == 1 and written["training"]["margin_edge"] is True
+    assert written["training"]["margin_corners"] is True
 
 
 @pytest.mark.parametrize(

@@ -489,6 +489,33 @@ def test_bad_per_sub_env_states_raise_and_change_nothing(states: Any) -> None:
     np.testing.assert_array_equal(vec.step(np.zeros((3, 1)))[0], untouched.step(np.zeros((3, 1)))[0])
 
 
+def test_reset_params_option_gives_each_sub_env_its_mapping() -> None:
+    """A sequence of N ``params`` mappings overrides sub-env i's drawn plant with mapping i: what
+    the single env gives for that seed and mapping."""
+    vec = make_vec(TRACK_ID, 3, scenario="uncertain", observation="state")
+    rows = [{"pendulum_mass": 0.02}, {"arm_length": 0.07, "motor_resistance": 9.0}, {}]
+    observations, info = vec.reset(seed=[5, 6, 7], options={"params": rows})
+    single = gym.make(TRACK_ID, scenario="uncertain", observation="state")
+    for i, seed in enumerate([5, 6, 7]):
+        observation, single_info = single.reset(seed=seed, options={"params": rows[i]})
+        np.testing.assert_array_equal(observations[i], observation)
+        for name, value in single_info["params"].items():
+            assert info["params"][name][i] == value
+    assert info["params"]["pendulum_mass"][0] == 0.02 and info["params"]["arm_length"][1] == 0.07
+
+
+@pytest.mark.parametrize("rows", [[{}, {}], [{}, {}, 3.0], [{}, {"bogus": 1.0}, {}], "pendulum_mass"])
+def test_bad_per_sub_env_params_raise_and_change_nothing(rows: Any) -> None:
+    vec = make_vec(TRACK_ID, 3, scenario="uncertain", observation="state")
+    untouched = make_vec(TRACK_ID, 3, scenario="uncertain", observation="state")
+    vec.reset(seed=0)
+    untouched.reset(seed=0)
+    with pytest.raises(ValueError, match=r"options\['params'\]"):
+        vec.reset(options={"params": rows})
+    np.testing.assert_array_equal(vec.step(np.zeros((3, 1)))[0], untouched.step(np.zeros((3, 1)))[0])
+    np.testing.assert_array_equal(vec.reset(seed=1)[0], untouched.reset(seed=1)[0])
+
+
 def test_physics_error_terminates_one_sub_env() -> None:
     """A sub-env whose state blows up terminates with ``physics_error`` set, keeps a finite
     state, and the next step autoresets it."""
