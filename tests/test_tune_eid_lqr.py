@@ -13,6 +13,13 @@ import pytest
 import rip_gym
 from experiments import compare, tune_eid_lqr
 
+BEFORE_CORNER_MARGIN = {
+    "Q_diagonal": [1706.2343223366108, 0.13951589533636832, 1.5624561481756936, 76.24727941220226],
+    "R": 1.3295499717854595,
+    "observer_poles": [-159.8968566602525, -191.87622799230297, -223.85559932435348, -255.83497065640398],
+}
+"""The design the search picked with the edge and delay margins only (git 44da222)."""
+
 
 def test_decode_and_encode_are_inverse() -> None:
     x = np.array([2.0, -0.5, 1.0, 0.3, -1.0, 0.2])
@@ -124,9 +131,7 @@ def test_corner_margin_scores_a_fall_on_a_corner_plant_from_the_edge() -> None:
     """The search before the corner margin picked a design (below) that holds its training episodes
     and their edge and delayed copies, but loses training seed 0's plant at the corner of the box:
     with --margin-corners that is a fall."""
-    design = {"Q_diagonal": [1706.2343223366108, 0.13951589533636832, 1.5624561481756936, 76.24727941220226],
-              "R": 1.3295499717854595,
-              "observer_poles": [-159.8968566602525, -191.87622799230297, -223.85559932435348, -255.83497065640398]}
+    design = BEFORE_CORNER_MARGIN
     edge = tune_eid_lqr.Evaluator("uncertain", 1, margin_delay=1, margin_edge=True).details(design)
     corner = tune_eid_lqr.Evaluator("uncertain", 1, margin_delay=1, margin_edge=True, margin_corners=True)
     assert corner.reset_options[1]["params"] == tune_eid_lqr.corner_params(corner.envs[1], [0])
@@ -163,3 +168,23 @@ def test_bad_arguments_name_the_option(option: str, value: str, tmp_path: Path,
         tune_eid_lqr.main(["--out", str(tmp_path), option, value])
     assert option in capsys.readouterr().err
     assert not (tmp_path / "controller.json").exists()
+
+
+def test_start_transient_example_shows_the_saturated_fall(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """examples/start_transient.py on its default episode: the design of the search before the
+    corner margin (the test above) spends most of the first 0.5 s at the voltage limit and falls;
+    the paper's design holds it."""
+    import runpy
+
+    before = tmp_path / "before.json"
+    before.write_text(json.dumps({"design": BEFORE_CORNER_MARGIN}))
+    example = runpy.run_path(str(Path(__file__).resolve().parents[1] / "examples" / "start_transient.py"))
+    example["main"](["--design", str(before)])
+    blocks = {block.split(":")[0]: block for block in capsys.readouterr().out.split("\n\n")}
+    assert blocks["paper"].startswith("paper: held, ended at 20.000 s")
+    assert f"{before}: fell" in blocks[str(before)]
+    share = int(blocks[str(before)].split("s; ")[1].split("%")[0])
+    assert share > 50
+    with pytest.raises(ValueError, match="--design"):
+        (tmp_path / "bad.json").write_text("[]")
+        example["main"](["--design", str(tmp_path / "bad.json")])
