@@ -2,7 +2,8 @@
 #   make demo   creates .venv, installs rip-gym, runs the paper's experiments (Table 2, Figs. 3-8),
 #               the swing-up benchmark, the margins study, the one-effect-at-a-time study of the
 #               v0 plant and the env demonstration, then compares the shipped agents (models/)
-#               with the paper's controllers (20 episodes per cell, then 200 on three scenarios);
+#               with the paper's controllers (20 episodes per cell, then 200 on three scenarios,
+#               then 200 more of a seed used by nothing else);
 #               prints the tables
 #   make test   creates .venv, installs rip-gym with its test extras, runs the tests
 PYTHON ?= python3
@@ -37,6 +38,7 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/python -m experiments.compare --task swingup --policies swingup_eid_lqr,sac_swingup --scenarios nominal,uncertain --out $(OUT)/compare_swingup --workers 2
 	$(BIN)/python -m experiments.compare --out $(OUT)/compare --workers 2 --paired-with eid_lqr_tuned
 	$(BIN)/python -m experiments.compare --policies pd,lqr,eid_lqr,eid_lqr_tuned,ppo,residual_ppo,residual_ppo_tuned,residual_ppo_informed --scenarios uncertain,stress,ood --episodes 200 --seed 3 --out $(OUT)/compare_200 --workers 2 --paired-with eid_lqr_tuned
+	$(BIN)/python -m experiments.compare --policies eid_lqr,eid_lqr_tuned,residual_ppo_tuned,residual_ppo_informed --scenarios uncertain,stress,ood --episodes 200 --seed 5 --out $(OUT)/compare_seed5 --workers 2 --paired-with eid_lqr_tuned
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
