@@ -32,7 +32,10 @@ PRINTED_SAMPLES = np.arange(0, 401, 20)  # the first 0.4 s, every 20 ms (1 kHz s
 
 
 def read_design(path: Path) -> dict:
-    data = json.loads(path.read_text())
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"--design: expected a readable controller.json, got {str(path)!r} ({error})") from error
     if not isinstance(data, dict) or "design" not in data:
         raise ValueError(f"--design: expected a controller.json with a 'design', got {str(path)!r}")
     return data["design"]

@@ -18,8 +18,8 @@ actuation delay (the ``noisy``, ``stress`` and ``ood`` scenarios have one) and, 
 ``--margin-edge`` (the default), each started at the edge of the start box (the largest start
 tilt, 0.349 rad, with the drawn sign) and, with ``--margin-corners`` (the default), each plant
 moved to the corner of the training scenario's parameter box on the side it was drawn (every
-randomized parameter at ``nominal * (1 +- range)``: the plants with the least control authority
-are among them); a fall there adds its fall rate to the score (``--margin-delay 0
+randomized parameter at ``nominal * (1 +- range)``: among them the weakest motors under the
+shortest arms and longest pendulums the box allows); a fall there adds its fall rate to the score (``--margin-delay 0
 --no-margin-edge --no-margin-corners``: no margin episodes). Optimizer:
 ``scipy.optimize.differential_evolution`` (seeded, the paper's design in the initial
 population), ``--maxiter`` generations of ``--popsize`` x 6 candidates: the compute budget

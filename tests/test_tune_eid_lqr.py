@@ -188,3 +188,7 @@ def test_start_transient_example_shows_the_saturated_fall(tmp_path: Path, capsys
     with pytest.raises(ValueError, match="--design"):
         (tmp_path / "bad.json").write_text("[]")
         example["main"](["--design", str(tmp_path / "bad.json")])
+    (tmp_path / "not_json.json").write_text("not json")
+    for unreadable in ("missing.json", "not_json.json"):
+        with pytest.raises(ValueError, match="--design"):
+            example["main"](["--design", str(tmp_path / unreadable)])
