@@ -429,6 +429,34 @@ def observe_batch(
 
 
 @_jit
+def restart_batch(
+    indices: np.ndarray,
+    uniforms: np.ndarray,
+    start_low: np.ndarray,
+    start_span: np.ndarray,
+    tracking_start: float,
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    noise: np.ndarray,
+    params: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Start the episodes ``indices`` afresh at the start states ``start_low + start_span u`` of
+    the uniforms ``u = uniforms[k]`` (k-th index; as ``EnvConfig.start_states``), at step 0 with
+    tracking start ``tracking_start``, then observe them as :func:`observe_batch`."""
+    for k in range(indices.shape[0]):
+        i = indices[k]
+        for j in range(4):
+            states[i, j] = start_low[j] + start_span[j] * uniforms[k, j]
+        episode[i, EPISODE_STEPS] = 0.0
+        episode[i, EPISODE_TRACKING_START] = tracking_start
+    observe_batch(indices, states, estimator, episode, noise, params, cfg, observations, out)
+
+
+@_jit
 def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarray) -> bool:
     """Commands of a batch of normalized actions ``(N, 1)``: ``commands[:, 1]`` the action clipped
     to [-1, 1], ``commands[:, 0]`` that times the voltage limit [V]. False (and ``commands``
@@ -446,15 +474,33 @@ def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarr
 @_jit
 def episode_ends(
     out: np.ndarray, episode: np.ndarray, max_episode_steps: float, rewards: np.ndarray,
-    terminated: np.ndarray, truncated: np.ndarray,
+    terminated: np.ndarray, truncated: np.ndarray, needs_reset: np.ndarray,
 ) -> bool:
     """Rewards, terminations and truncations (at ``max_episode_steps`` control steps; inf: none)
-    from a step's ``out``; True if any episode ended."""
+    from a step's ``out``, and ``needs_reset`` (terminated or truncated); True if any episode
+    ended."""
     ended = False
     for i in range(out.shape[0]):
         rewards[i] = out[i, OUT_REWARD]
         terminated[i] = out[i, OUT_TERMINATED] > 0.0
         truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
-        ended |= terminated[i] | truncated[i]
+        needs_reset[i] = terminated[i] | truncated[i]
+        ended |= needs_reset[i]
     return ended
 
+
+@_jit
+def info_columns(
+    out: np.ndarray, episode: np.ndarray, control_dt: float, tracking_start: np.ndarray, time: np.ndarray,
+    physics_error: np.ndarray,
+) -> int:
+    """The per-episode info columns that are not views of ``out``: tracking start [s] (NaN before
+    the catch), time [s] (control steps times ``control_dt``) and the physics-error flag. Returns
+    how many episodes are still swinging up (tracking start NaN)."""
+    swinging = 0
+    for i in range(out.shape[0]):
+        tracking_start[i] = out[i, OUT_TRACKING_START]
+        time[i] = episode[i, EPISODE_STEPS] * control_dt
+        physics_error[i] = out[i, OUT_PHYSICS_ERROR] > 0.0
+        swinging += math.isnan(tracking_start[i])
+    return swinging

@@ -183,18 +183,20 @@ class EnvConfig:
         return None if self._fixed_plant is None else params_to_array(self._fixed_plant)
 
     @functools.cached_property
-    def _start_low(self) -> np.ndarray:
-        return np.array(self.task.start_low)
+    def start_low(self) -> np.ndarray:
+        """Lower corner of the task's start box (theta, alpha, omega, beta)."""
+        return np.array(self.task.start_low, dtype=np.float64)
 
     @functools.cached_property
-    def _start_span(self) -> np.ndarray:
-        return np.array(self.task.start_high) - self._start_low
+    def start_span(self) -> np.ndarray:
+        """Size of the task's start box, ``start_high - start_low``."""
+        return np.array(self.task.start_high, dtype=np.float64) - self.start_low
 
     def start_states(self, uniforms: np.ndarray) -> np.ndarray:
         """Start states ``low + (high - low) u`` of the task's box from uniforms ``u`` in [0, 1)
         (``(4,)`` or ``(N, 4)``): what ``rng.uniform(low, high)`` computes, without its per-call
         checks."""
-        return self._start_low + self._start_span * uniforms
+        return self.start_low + self.start_span * uniforms
 
     @property
     def dt(self) -> float:

@@ -114,6 +114,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
         self._fixed_params_info: dict[str, np.ndarray] | None = None
         self._needs_reset = np.zeros(n, dtype=bool)
+        self._draws_start_only = (
+            self.config.fixed_plant_array is not None and not self.config.scenario.disturbances
+            and self._noise_std == 0.0 and self._delay == 0
+        )
+        self._tracking_start_value = 0.0 if self.task.tracking_from_start else math.nan
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
         self._last_out = np.zeros((n, tr.OUT_SIZE))
@@ -181,7 +186,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             commanded = commands[:, 0].copy()
             commands[:, 0] = self._pending_volts[:, 0]
             self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
-        resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else _NO_INDICES
+        resetting = self._needs_reset.nonzero()[0]
         noise = self._draw_step_noise()
         observations = np.empty((self.num_envs, tr.OBSERVATION_SIZE), dtype=np.float32)
         out = np.empty((self.num_envs, tr.OUT_SIZE))
@@ -193,13 +198,13 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         terminated = np.empty(self.num_envs, dtype=bool)
         truncated = np.empty(self.num_envs, dtype=bool)
         limit = math.inf if self.max_episode_steps is None else float(self.max_episode_steps)
-        tr.episode_ends(out, self._episode, limit, rewards, terminated, truncated)
+        tr.episode_ends(out, self._episode, limit, rewards, terminated, truncated, self._needs_reset)
         if resetting.size:
-            self._reset_envs(resetting, {}, observations, out)
+            self._autoreset(resetting, observations, out)
             rewards[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
-        self._needs_reset = terminated | truncated
+            self._needs_reset[resetting] = False
         info = self._info(out)
         if resetting.size:
             info.update(self._params_info(resetting))
@@ -258,6 +263,20 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         raise ValueError(
             f"seed: expected None, an int >= 0 or a sequence of {self.num_envs} ints >= 0 / None,"
             f" got {seed!r}"
+        )
+
+    def _autoreset(self, indices: np.ndarray, observations: np.ndarray, out: np.ndarray) -> None:
+        """Reset the sub-envs ``indices`` that ended, as ``_reset_envs`` without options does; when
+        an episode draws only its start state (every row has the scenario's one plant, no impulses,
+        no noise, no delay), in one compiled call."""
+        if not (self._plant_is_fixed and self._draws_start_only):
+            self._reset_envs(indices, {}, observations, out)
+            return
+        # each sub-env's generator draws its four uniforms, as in the single env
+        uniforms = np.array([self._rngs[i].random(4) for i in indices])
+        tr.restart_batch(
+            indices, uniforms, self.config.start_low, self.config.start_span, self._tracking_start_value, self._states,
+            self._estimator, self._episode, self._no_first_noise, self._param_array, self._cfg, observations, out,
         )
 
     def _reset_envs(
@@ -342,14 +361,15 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         return noise
 
     def _info(self, out: np.ndarray) -> dict[str, Any]:
-        tracking_start = out[:, tr.OUT_TRACKING_START].copy()
-        swinging = np.isnan(tracking_start)
-        if not swinging.any():
+        tracking_start, time = np.empty(self.num_envs), np.empty(self.num_envs)
+        physics_error = np.empty(self.num_envs, dtype=bool)
+        swinging = tr.info_columns(out, self._episode, self.dt, tracking_start, time, physics_error)
+        if swinging == 0:
             phase = self._phases["tracking"]
-        elif swinging.all():
+        elif swinging == self.num_envs:
             phase = self._phases["swing_up"]
         else:
-            phase = np.where(swinging, "swing_up", "tracking")
+            phase = np.where(np.isnan(tracking_start), "swing_up", "tracking")
         info: dict[str, Any] = {
             "state": out[:, tr.OUT_STATE],
             "measurement": out[:, tr.OUT_MEASUREMENT],
@@ -358,8 +378,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "tracking_error": out[:, tr.OUT_TRACKING_ERROR],
             "phase": phase,
             "tracking_start": tracking_start,
-            "time": self._episode[:, tr.EPISODE_STEPS] * self.dt,
-            "physics_error": out[:, tr.OUT_PHYSICS_ERROR] > 0.0,
+            "time": time,
+            "physics_error": physics_error,
         }
         info.update(self._info_masks)
         return info
@@ -379,7 +399,6 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         return {"params": _columns(table), "_params": mask}
 
 
-_NO_INDICES = np.zeros(0, dtype=np.int64)
 _INFO_KEYS = (
     "state", "measurement", "voltage", "reference", "tracking_error", "phase", "tracking_start", "time",
     "physics_error",
