@@ -286,9 +286,11 @@ def _finish_chunk(
     first: int,
     m: int,
     columns: tuple[np.ndarray, ...],
+    every_episode: bool,
 ) -> None:
-    """:func:`_finish` of the episodes ``indices[first : first + m]``, in the scratch ``columns``
-    (18 arrays of at least m elements)."""
+    """:func:`_finish` of the episodes ``indices[first : first + m]`` (``first, ..., first + m - 1``
+    if ``every_episode``: strided rather than indirect access, which the compiler vectorizes), in
+    the scratch ``columns`` (18 arrays of at least m elements)."""
     th, al, steps, t0, alpha_measured, action, failed = columns[:7]
     sin_phase, cos_phase, sin_seen, cos_seen = columns[7:11]
     theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = columns[11:]
@@ -297,7 +299,7 @@ def _finish_chunk(
     voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
     state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
     for k in range(m):
-        i = indices[first + k]
+        i = first + k if every_episode else indices[first + k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
         alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
@@ -312,7 +314,7 @@ def _finish_chunk(
             voltage_penalty, fall_angle, arm_limit,
         )
     for k in range(m):
-        i = indices[first + k]
+        i = first + k if every_episode else indices[first + k]
         episode[i, EPISODE_TRACKING_START] = t0[k]
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
         out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
@@ -329,6 +331,41 @@ def _finish_chunk(
         observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
 
 
+@_inline
+def _finish_episodes(
+    indices: np.ndarray,
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+    every_episode: bool,
+) -> None:
+    """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
+    (every episode, in order, if ``every_episode``) at their current state and time, written to
+    ``episode``, ``out`` and ``observations``; ``out``'s voltage and physics-error columns are
+    read. Batch-first, as :func:`_advance`."""
+    n = indices.shape[0]
+    if n <= _FEW:
+        block = np.empty((18, n))
+        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
+                   block[8], block[9], block[10], block[11], block[12], block[13], block[14], block[15],
+                   block[16], block[17])
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns,
+                      every_episode)
+        return
+    size = min(n, _CHUNK)
+    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
+               np.empty(size), np.empty(size), np.empty(size))
+    for first in range(0, n, _CHUNK):
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first,
+                      min(_CHUNK, n - first), columns, every_episode)
+
+
 @_jit
 def _finish(
     indices: np.ndarray,
@@ -340,25 +377,23 @@ def _finish(
     observations: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
-    at their current state and time, written to ``episode``, ``out`` and ``observations``;
-    ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
-    n = indices.shape[0]
-    if n <= _FEW:
-        block = np.empty((18, n))
-        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
-                   block[8], block[9], block[10], block[11], block[12], block[13], block[14], block[15],
-                   block[16], block[17])
-        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns)
-        return
-    size = min(n, _CHUNK)
-    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size))
-    for first in range(0, n, _CHUNK):
-        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first,
-                      min(_CHUNK, n - first), columns)
+    """:func:`_finish_episodes` of the episodes ``indices``."""
+    _finish_episodes(indices, states, estimator, episode, commands, cfg, observations, out, False)
+
+
+@_jit
+def _finish_all(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`_finish_episodes` of every episode."""
+    _finish_episodes(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, observations, out,
+                     True)
 
 
 @_jit
@@ -396,7 +431,7 @@ def step_batch(
     and reports ``physics_error`` (and terminates).
     """
     _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
-    _finish(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, observations, out)
+    _finish_all(states, estimator, episode, commands, cfg, observations, out)
 
 
 @_jit
