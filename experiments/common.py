@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import dataclasses
 import inspect
 import itertools
@@ -26,7 +27,7 @@ import subprocess
 import sys
 import textwrap
 import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -153,6 +154,39 @@ def _apply(function: Callable[[Any], Any], job: Any) -> Any:
     return function(job)
 
 
+@contextlib.contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """torch computes on one thread in this process and in the processes it starts, for the
+    duration.
+
+    The jobs run in as many processes as there are workers, one per core; torch's own threads on
+    top of that (its default: one per core in every process) contend for the same cores and
+    spin-wait on each other. Started processes inherit ``OMP_NUM_THREADS=1``, which torch reads
+    when it is imported. Afterwards this process gets back its setting: the variable and torch's
+    thread count, or, for a torch first imported during the jobs, one thread per CPU this process
+    may run on.
+    """
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        threads = torch.get_num_threads()
+    else:
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    variable = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"
+    if torch is not None:
+        torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        if variable is None:
+            del os.environ["OMP_NUM_THREADS"]
+        else:
+            os.environ["OMP_NUM_THREADS"] = variable
+        torch = sys.modules.get("torch")
+        if torch is not None:
+            torch.set_num_threads(threads)
+
+
 def map_jobs(
     function: Callable[[Any], Any], jobs: Sequence[Any], workers: int, address: str | None = None
 ) -> list[Any]:
@@ -163,7 +197,8 @@ def map_jobs(
     module-level function and plain data). With ``address`` (``"auto"`` or ``host:port`` of a
     running cluster, ``pip install "rip-gym[cluster]"``) they run as Ray tasks instead, each
     retried if its worker dies. Results keep the order of ``jobs`` and do not depend on where the
-    jobs ran (each is a pure function of its job).
+    jobs ran (each is a pure function of its job). In a pool every process, this one included,
+    runs torch on one thread (:func:`_one_torch_thread`).
     """
     if address:
         ray = init_ray(address)
@@ -202,7 +237,10 @@ def map_jobs(
             condition.notify_all()
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool:
+    with (
+        _one_torch_thread(),
+        ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool,
+    ):
 
         def submit() -> None:
             index = take()

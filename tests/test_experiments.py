@@ -573,6 +573,30 @@ def test_map_jobs_in_processes_keeps_the_order() -> None:
         common.map_jobs(math.sqrt, [4.0, -1.0, 9.0, -4.0], workers=2)
 
 
+def _torch_threads(_: int) -> tuple[int, int]:
+    """(process id, torch's thread count) in the process that runs this job."""
+    import torch
+
+    return os.getpid(), torch.get_num_threads()
+
+
+def test_map_jobs_runs_torch_on_one_thread_in_every_process_and_restores_it() -> None:
+    """With a pool, each process (the pool's worker and this one) runs torch on one thread, so
+    that the processes do not contend for the cores; this process gets its setting back."""
+    torch = pytest.importorskip("torch")
+    previous = torch.get_num_threads()
+    variable = os.environ.get("OMP_NUM_THREADS")
+    torch.set_num_threads(2)
+    try:
+        results = common.map_jobs(_torch_threads, list(range(4)), workers=2)
+        assert len({pid for pid, _ in results}) == 2  # the pool took a job, this process the rest
+        assert [threads for _, threads in results] == [1, 1, 1, 1]
+        assert torch.get_num_threads() == 2
+        assert os.environ.get("OMP_NUM_THREADS") == variable
+    finally:
+        torch.set_num_threads(previous)
+
+
 def test_batched_rollout_equals_single_env_episodes_step_for_step() -> None:
     """The experiments' batched evaluation (one vector env, one predict per step for all
     episodes) gives exactly the ASE sums of the same episodes run one by one on single envs."""
