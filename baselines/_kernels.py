@@ -2,7 +2,9 @@
 
 The arithmetic is that of :class:`baselines.policies.LQRPolicy` (see its docstring); it is
 compiled so that one controller step of a single observation costs a few microseconds, well inside
-the 1 ms period of the 1 kHz loop.
+the 1 ms period of the 1 kHz loop. So are the checks and the action scaling around every
+``predict`` (:func:`all_finite`, :func:`normalized_actions`): numpy's reductions and chained
+ufuncs cost about a microsecond each on a small batch, more than the arithmetic.
 """
 
 from __future__ import annotations
@@ -11,6 +13,24 @@ import math
 
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def all_finite(array: np.ndarray) -> bool:
+    """``np.isfinite(array).all()``."""
+    for value in array.flat:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def normalized_actions(volts: np.ndarray, voltage_limit: float, actions: np.ndarray) -> None:
+    """``actions[:, 0] = clip(volts / voltage_limit, -1, 1)`` as float32 (``actions``: (N, 1)),
+    what ``(volts / voltage_limit).clip(-1, 1).astype(np.float32)`` computes."""
+    for i in range(volts.shape[0]):
+        value = volts[i] / voltage_limit
+        actions[i, 0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)  # NaN stays NaN
 
 
 @numba.njit(cache=True, nogil=True)

@@ -37,7 +37,13 @@ from typing import Any
 import control
 import numpy as np
 
-from baselines._kernels import observer_controller_step, raise_energy_margin, swing_up_step
+from baselines._kernels import (
+    all_finite,
+    normalized_actions,
+    observer_controller_step,
+    raise_energy_margin,
+    swing_up_step,
+)
 from baselines.design import EIDLQRDesign, design_eid_lqr, desired_input_gains
 from rip_gym.env import CATCH_ANGLE, OBSERVATION_NAMES
 from rip_gym.params import QubeServo2Params
@@ -88,7 +94,7 @@ def decode_observation(observation: Any) -> tuple[np.ndarray, bool]:
             f"observation: expected shape ({OBSERVATION_SIZE},) or (N, {OBSERVATION_SIZE}) "
             f"({', '.join(OBSERVATION_NAMES)}), got shape {array.shape}"
         )
-    if not np.isfinite(batch).all():
+    if not all_finite(batch):
         raise ValueError(f"observation: expected finite values, got {observation!r}")
     return batch, single
 
@@ -174,10 +180,11 @@ class _Policy:
                 added = np.asarray(known_input, dtype=np.float64).reshape(-1)
             except (TypeError, ValueError):
                 added = np.empty(0)
-            if added.shape != (n,) or not np.isfinite(added).all():
+            if added.shape != (n,) or not all_finite(added):
                 raise ValueError(f"known_input: expected {n} finite voltages, got {known_input!r}")
         volts = self._volts(batch, memory, added)
-        action = (volts / self.voltage_limit).clip(-1.0, 1.0).astype(np.float32).reshape(-1, 1)
+        action = np.empty((n, 1), dtype=np.float32)
+        normalized_actions(volts, self.voltage_limit, action)
         return (action[0] if single else action), memory
 
     def _memory(
@@ -194,13 +201,13 @@ class _Policy:
                 f"state: expected shape ({n}, {self.state_size}) as returned by predict, got "
                 f"{memory.shape}"
             )
-        if not np.isfinite(memory).all():
+        if not all_finite(memory):
             raise ValueError(f"state: expected finite values as returned by predict, got {state!r}")
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.shape != (n,):
                 raise ValueError(f"episode_start: expected shape ({n},), got {np.shape(episode_start)}")
-            if starts.any():
+            if np.count_nonzero(starts):
                 memory[starts] = self._initial_memory(batch[starts])
         return memory
 
@@ -564,12 +571,13 @@ class EnergySwingUpPolicy(_Policy):
 
     def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
         assert memory is not None
-        if memory[:, 0].all():  # every row caught (the latch is 0 or 1): the catch policy alone
+        latch = memory[:, 0]
+        if np.count_nonzero(latch) == latch.size:  # every row caught (the latch is 0 or 1): the catch policy alone
             catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
             return self.catch_policy._volts(batch, catch_memory, known_input)
         alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
         newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
-        if newly_caught.any():
+        if np.count_nonzero(newly_caught):
             if self.catch_policy.state_size:
                 memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(
                     batch[newly_caught]
@@ -584,9 +592,9 @@ class EnergySwingUpPolicy(_Policy):
                 self.catch_angle, self.aim_height, self.max_energy_margin,
             )
         swing_up_step(batch, memory, self._model, self._law, self.linearize_arm, volts)
-        if known_input.any():
+        if np.count_nonzero(known_input):
             volts[~caught] += known_input[~caught]
-        if caught.any():
+        if np.count_nonzero(caught):
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
             volts[caught] = self.catch_policy._volts(batch[caught], catch_memory, known_input[caught])
             if catch_memory is not None:

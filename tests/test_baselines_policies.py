@@ -853,3 +853,30 @@ def test_swing_up_margin_raises_the_pump_target(policies: dict[str, Any]) -> Non
     full_pump = p.motor_resistance * (p.arm_inertia + p.pendulum_mass * p.arm_length**2) * (
         limit / p.arm_length) / p.motor_constant
     assert volts == pytest.approx(full_pump, rel=1e-5)
+
+
+# --- the compiled checks and scaling around predict ---------------------------------------------
+
+
+def test_compiled_action_scaling_equals_numpys_clip_and_cast() -> None:
+    from baselines._kernels import normalized_actions
+
+    volts = np.array([0.0, -0.0, 3.3, -9.99, 10.0, 12.5, -1e9, math.inf, -math.inf, math.nan, 1e-40])
+    actions = np.empty((volts.size, 1), dtype=np.float32)
+    normalized_actions(volts, 10.0, actions)
+    expected = (volts / 10.0).clip(-1.0, 1.0).astype(np.float32)
+    np.testing.assert_array_equal(actions[:, 0], expected)  # NaN where numpy has NaN
+    assert np.array_equal(np.signbit(actions[:, 0]), np.signbit(expected))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_compiled_finite_check_equals_numpys(bad: float) -> None:
+    from baselines._kernels import all_finite
+
+    array = np.arange(24.0).reshape(4, 6)
+    assert all_finite(array) and all_finite(array[:, ::2]) and all_finite(np.empty((0, 6)))
+    for index in [(0, 0), (3, 5), (2, 3)]:
+        spoiled = array.copy()
+        spoiled[index] = bad
+        assert not all_finite(spoiled) and not all_finite(spoiled.T)
+        assert all_finite(spoiled[:, ::2]) == bool(np.isfinite(spoiled[:, ::2]).all())
