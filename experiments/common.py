@@ -624,6 +624,8 @@ def rollout(
         Also sum the ASE terms over the tracking samples at least this long after t0 [s]
         (:meth:`Rollout.settled_ase`): the tracking without the catch transient.
     """
+    from baselines._kernels import all_finite  # (the policies have imported baselines already)
+
     n = int(env.num_envs)
     if len(seeds) != n:
         raise ValueError(f"seeds: expected {n} seeds (one per sub-env), got {len(seeds)}")
@@ -677,7 +679,7 @@ def rollout(
     actions = np.zeros((n, 1), dtype=np.float32)
     last = 0
     for k in range(1, steps + 1):
-        if not np.isfinite(observations).all():  # only possible in a finished sub-env
+        if not all_finite(observations):  # only possible in a finished sub-env
             observations = np.nan_to_num(observations)
         for index, controller in enumerate(controllers):
             action, memories[index] = controller.policy.predict(
@@ -689,12 +691,12 @@ def rollout(
         observations, _, term, trunc, info = env.step(actions)
         book(k, info)
         ended = active & (term | trunc)
-        if ended.any():
+        if np.count_nonzero(ended):  # (numpy's any() costs more on a small batch)
             terminated |= active & term
             end_step[ended] = k
             active &= ~ended
         last = k
-        if not active.any():
+        if not np.count_nonzero(active):
             break
     end_step[active] = last
     for column, row in enumerate(record):
