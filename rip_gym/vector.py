@@ -273,7 +273,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._reset_envs(indices, {}, observations, out)
             return
         # each sub-env's generator draws its four uniforms, as in the single env
-        uniforms = np.array([self._rngs[i].random(4) for i in indices])
+        uniforms = np.array([self._rngs[i].random(4) for i in indices.tolist()])
         tr.restart_batch(
             indices, uniforms, self.config.start_low, self.config.start_span, self._tracking_start_value, self._states,
             self._estimator, self._episode, self._no_first_noise, self._param_array, self._cfg, observations, out,
@@ -302,7 +302,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
             # What draw_episode draws for such a plant (the start state only), for all at once:
             # each sub-env's generator draws its own four uniforms, in the single env's order.
-            uniforms = np.array([self._rngs[i].random(4) for i in indices]).reshape(-1, 4)
+            uniforms = np.array([self._rngs[i].random(4) for i in indices.tolist()]).reshape(-1, 4)
             self._states[indices] = self.config.start_states(uniforms)
         else:
             for i in indices:
