@@ -114,11 +114,6 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
         self._fixed_params_info: dict[str, np.ndarray] | None = None
         self._needs_reset = np.zeros(n, dtype=bool)
-        self._draws_start_only = (
-            self.config.fixed_plant_array is not None and not self.config.scenario.disturbances
-            and self._noise_std == 0.0 and self._delay == 0
-        )
-        self._tracking_start_value = 0.0 if self.task.tracking_from_start else math.nan
         self._started = False
         self._last_observations = np.zeros((n, tr.OBSERVATION_SIZE), dtype=np.float32)
         self._last_out = np.zeros((n, tr.OUT_SIZE))
@@ -200,7 +195,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         limit = math.inf if self.max_episode_steps is None else float(self.max_episode_steps)
         tr.episode_ends(out, self._episode, limit, rewards, terminated, truncated, self._needs_reset)
         if resetting.size:
-            self._autoreset(resetting, observations, out)
+            self._reset_envs(resetting, {}, observations, out)
             rewards[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
@@ -265,20 +260,6 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             f" got {seed!r}"
         )
 
-    def _autoreset(self, indices: np.ndarray, observations: np.ndarray, out: np.ndarray) -> None:
-        """Reset the sub-envs ``indices`` that ended, as ``_reset_envs`` without options does; when
-        an episode draws only its start state (every row has the scenario's one plant, no impulses,
-        no noise, no delay), in one compiled call."""
-        if not (self._plant_is_fixed and self._draws_start_only):
-            self._reset_envs(indices, {}, observations, out)
-            return
-        # each sub-env's generator draws its four uniforms, as in the single env
-        uniforms = np.array([self._rngs[i].random(4) for i in indices.tolist()])
-        tr.restart_batch(
-            indices, uniforms, self.config.start_low, self.config.start_span, self._tracking_start_value, self._states,
-            self._estimator, self._episode, self._no_first_noise, self._param_array, self._cfg, observations, out,
-        )
-
     def _reset_envs(
         self,
         indices: np.ndarray,
@@ -299,11 +280,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         elif len(indices) == self.num_envs:
             self._plant_is_fixed = True  # every sub-env now has the scenario's one plant
         has_disturbances = self._disturbances.shape[1] > 0
+        uniforms = None
         if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
             # What draw_episode draws for such a plant (the start state only), for all at once:
             # each sub-env's generator draws its own four uniforms, in the single env's order.
             uniforms = np.array([self._rngs[i].random(4) for i in indices.tolist()]).reshape(-1, 4)
-            self._states[indices] = self.config.start_states(uniforms)
         else:
             for i in indices:
                 rng = self._rngs[i]
@@ -324,14 +305,20 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             if fixed is not None:
                 self._param_array[indices] = fixed
             tr.fill_coefficients(self._param_array, indices, self._coefficients)
-        self._episode[indices, 0] = 0.0
-        self._episode[indices, 1] = tracking_start
         if self._delay:
             self._pending_volts[indices] = 0.0
-        tr.observe_batch(
-            indices, self._states, self._estimator, self._episode,
-            first_noise, self._param_array, self._cfg, observations, out,
-        )
+        if uniforms is not None:  # the start states (EnvConfig.start_states), step 0 and the observation
+            tr.restart_batch(
+                indices, uniforms, self.config.start_low, self.config.start_span, tracking_start, self._states,
+                self._estimator, self._episode, first_noise, self._param_array, self._cfg, observations, out,
+            )
+        else:
+            self._episode[indices, 0] = 0.0
+            self._episode[indices, 1] = tracking_start
+            tr.observe_batch(
+                indices, self._states, self._estimator, self._episode,
+                first_noise, self._param_array, self._cfg, observations, out,
+            )
 
     def _row_params(self, value: Any) -> list[Mapping[str, Any]] | None:
         """The N parameter overrides of a per-sub-env ``options["params"]`` (each checked before any
