@@ -30,7 +30,8 @@ def normalized_actions(volts: np.ndarray, voltage_limit: float, actions: np.ndar
     what ``(volts / voltage_limit).clip(-1, 1).astype(np.float32)`` computes."""
     for i in range(volts.shape[0]):
         value = volts[i] / voltage_limit
-        actions[i, 0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)  # NaN stays NaN
+        # NaN stays NaN, as in np.clip (min and max would not keep it)
+        actions[i, 0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)  # noqa: FURB136
 
 
 @numba.njit(cache=True, nogil=True)

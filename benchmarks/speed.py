@@ -6,7 +6,8 @@ In one run, every figure as a ratio against a reference measured in the same run
   the native vector env at each ``--num-envs`` N against Gymnasium's
   ``gym.make_vec("CartPole-v1", num_envs=N, vectorization_mode="vector_entry_point")``. Both sides
   step uniformly random actions (autoreset inside); each measurement is repeated, interleaving
-  the envs, and the median is reported;
+  the envs; each ratio is the median of the repeats' ratios (each repeat's pair measured
+  moments apart), reported with their range;
 * the arithmetic limit of the transition: its operations per env step (counted in
   ``rip_gym._transition`` and ``rip_gym.dynamics``), this machine's measured throughput for each
   kind (vectorized arithmetic, sqrt, division, the vectorizable sin/cos, libm's sin and cos), the
@@ -322,6 +323,12 @@ def experiment_seconds(module: str, *extra: str) -> float:
 # --- report ------------------------------------------------------------------------------------
 
 
+def _ratio_cell(record: dict[str, Any], name: str) -> str:
+    """``median x (lowest-highest x)`` of an env ratio over the repeats."""
+    values = record["repeat_ratios"][name]
+    return f"{record['ratios'][name]:.2f}x ({min(values):.2f}-{max(values):.2f}x)"
+
+
 def git_revision() -> str:
     try:
         return subprocess.run(
@@ -353,7 +360,9 @@ def markdown(record: dict[str, Any]) -> str:
         f"{record['machine']['python']}, numpy {record['machine']['numpy']}, gymnasium "
         f"{record['machine']['gymnasium']}, numba {record['machine']['numba']}. Every process "
         "single-threaded; each figure is the median of the repeats (envs) or the best of five "
-        "(kernels), and each ratio is against a reference measured in the same run."),
+        "(kernels). Each env ratio is the median over the repeats of the ratio to the reference "
+        "measured right after it, with the lowest and highest of those ratios: on a shared "
+        "machine the spread is the measurement's uncertainty."),
         "",
         "## Envs (random actions, autoreset)",
         "",
@@ -363,12 +372,12 @@ def markdown(record: dict[str, Any]) -> str:
     rates = record["rates"]
     lines.append(
         f"| `RIPTrack-v1` ({SCENARIO}), `gym.make` | {rates['rip']:,.0f} | `Pendulum-v1` | "
-        f"{rates['pendulum']:,.0f} | {record['ratios']['single']:.2f}x | >= {TARGETS['single_vs_pendulum']}x |"
+        f"{rates['pendulum']:,.0f} | {_ratio_cell(record, 'single')} | >= {TARGETS['single_vs_pendulum']}x |"
     )
     for n in record["config"]["num_envs"]:
         lines.append(
             f"| `RIPTrack-v1` ({SCENARIO}) vector, N = {n} | {rates[f'rip_vec_{n}']:,.0f} | `CartPole-v1` "
-            f"vector | {rates[f'cartpole_vec_{n}']:,.0f} | {record['ratios'][f'vector_{n}']:.2f}x | "
+            f"vector | {rates[f'cartpole_vec_{n}']:,.0f} | {_ratio_cell(record, f'vector_{n}')} | "
             f">= {TARGETS['vector_vs_cartpole']}x |"
         )
     limit = record["limit"]
@@ -448,7 +457,7 @@ def markdown(record: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=1.0, help="duration of one env measurement [s]")
-    parser.add_argument("--repeats", type=int, default=5, help="measurements per env (median)")
+    parser.add_argument("--repeats", type=int, default=5, help="measurements per env (median and range)")
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1024, 8192], help="sub-envs of the vector envs")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     parser.add_argument("--markdown", type=Path, default=None, help="write the report here (docs/benchmarks.md)")
@@ -470,11 +479,19 @@ def main(argv: list[str] | None = None) -> int:
             rates[f"rip_vec_{n}"].append(vector_env_rate(ENV_ID, n, args.seconds, scenario=SCENARIO))
             rates[f"cartpole_vec_{n}"].append(vector_env_rate("CartPole-v1", n, args.seconds))
     median = {key: statistics.median(values) for key, values in rates.items()}
-    ratios = {"single": median["rip"] / median["pendulum"]}
-    ratios.update({f"vector_{n}": median[f"rip_vec_{n}"] / median[f"cartpole_vec_{n}"] for n in args.num_envs})
+    # each repeat's ratio pairs measurements taken moments apart; their median and range
+    pairs = {"single": ("rip", "pendulum")}
+    pairs.update({f"vector_{n}": (f"rip_vec_{n}", f"cartpole_vec_{n}") for n in args.num_envs})
+    repeat_ratios = {
+        name: [ours / reference for ours, reference in zip(rates[mine], rates[theirs])]
+        for name, (mine, theirs) in pairs.items()
+    }
+    ratios = {name: statistics.median(values) for name, values in repeat_ratios.items()}
     record: dict[str, Any] = {
         "rates": median,
         "ratios": ratios,
+        "repeat_rates": rates,
+        "repeat_ratios": repeat_ratios,
         "limit": arithmetic_limit(max(args.num_envs)),
         "controllers": controller_figures(3),
         "training": None if args.skip_training else training_figures(),
