@@ -510,18 +510,14 @@ def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarr
 def episode_ends(
     out: np.ndarray, episode: np.ndarray, max_episode_steps: float, rewards: np.ndarray,
     terminated: np.ndarray, truncated: np.ndarray, needs_reset: np.ndarray,
-) -> bool:
+) -> None:
     """Rewards, terminations and truncations (at ``max_episode_steps`` control steps; inf: none)
-    from a step's ``out``, and ``needs_reset`` (terminated or truncated); True if any episode
-    ended."""
-    ended = False
+    from a step's ``out``, and ``needs_reset`` (terminated or truncated)."""
     for i in range(out.shape[0]):
         rewards[i] = out[i, OUT_REWARD]
         terminated[i] = out[i, OUT_TERMINATED] > 0.0
         truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
         needs_reset[i] = terminated[i] | truncated[i]
-        ended |= needs_reset[i]
-    return ended
 
 
 @_jit
