@@ -10,10 +10,14 @@ live differs), and a sub-env of the vector env reproduces the single env step fo
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _rk4, _sincos
 
@@ -466,9 +470,7 @@ def observe_batch(
 @_jit
 def restart_batch(
     indices: np.ndarray,
-    uniforms: np.ndarray,
-    start_low: np.ndarray,
-    start_span: np.ndarray,
+    starts: np.ndarray,
     tracking_start: float,
     states: np.ndarray,
     estimator: np.ndarray,
@@ -479,13 +481,13 @@ def restart_batch(
     observations: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Start the episodes ``indices`` afresh at the start states ``start_low + start_span u`` of
-    the uniforms ``u = uniforms[k]`` (k-th index; as ``EnvConfig.start_states``), at step 0 with
-    tracking start ``tracking_start``, then observe them as :func:`observe_batch`."""
+    """Start the episodes ``indices`` afresh at the states ``starts`` (k-th row for the k-th
+    index), at step 0 with tracking start ``tracking_start``, then observe them as
+    :func:`observe_batch`."""
     for k in range(indices.shape[0]):
         i = indices[k]
         for j in range(4):
-            states[i, j] = start_low[j] + start_span[j] * uniforms[k, j]
+            states[i, j] = starts[k, j]
         episode[i, EPISODE_STEPS] = 0.0
         episode[i, EPISODE_TRACKING_START] = tracking_start
     observe_batch(indices, states, estimator, episode, noise, params, cfg, observations, out)
@@ -506,18 +508,16 @@ def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarr
     return finite
 
 
-@_jit
-def episode_ends(
-    out: np.ndarray, episode: np.ndarray, max_episode_steps: float, rewards: np.ndarray,
-    terminated: np.ndarray, truncated: np.ndarray, needs_reset: np.ndarray,
-) -> None:
-    """Rewards, terminations and truncations (at ``max_episode_steps`` control steps; inf: none)
-    from a step's ``out``, and ``needs_reset`` (terminated or truncated)."""
-    for i in range(out.shape[0]):
-        rewards[i] = out[i, OUT_REWARD]
-        terminated[i] = out[i, OUT_TERMINATED] > 0.0
-        truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
-        needs_reset[i] = terminated[i] | truncated[i]
+@_inline
+def _info_row(
+    out: np.ndarray, episode: np.ndarray, i: int, control_dt: float, tracking_start: np.ndarray,
+    time: np.ndarray, physics_error: np.ndarray,
+) -> bool:
+    """:func:`info_columns` of episode ``i``; whether it is still swinging up."""
+    tracking_start[i] = out[i, OUT_TRACKING_START]
+    time[i] = episode[i, EPISODE_STEPS] * control_dt
+    physics_error[i] = out[i, OUT_PHYSICS_ERROR] > 0.0
+    return math.isnan(tracking_start[i])
 
 
 @_jit
@@ -530,8 +530,100 @@ def info_columns(
     how many episodes are still swinging up (tracking start NaN)."""
     swinging = 0
     for i in range(out.shape[0]):
-        tracking_start[i] = out[i, OUT_TRACKING_START]
-        time[i] = episode[i, EPISODE_STEPS] * control_dt
-        physics_error[i] = out[i, OUT_PHYSICS_ERROR] > 0.0
-        swinging += math.isnan(tracking_start[i])
+        swinging += _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
     return swinging
+
+
+@_jit
+def step_and_restart(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    noise: np.ndarray,
+    disturbances: np.ndarray,
+    params: np.ndarray,
+    coefficients: np.ndarray,
+    cfg: np.ndarray,
+    max_episode_steps: float,
+    resetting: np.ndarray,
+    starts: np.ndarray,
+    first_noise: np.ndarray,
+    tracking_start_value: float,
+    control_dt: float,
+    observations: np.ndarray,
+    out: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    needs_reset: np.ndarray,
+    tracking_start: np.ndarray,
+    time: np.ndarray,
+    physics_error: np.ndarray,
+) -> int:
+    """One vector-env step in one call: :func:`step_batch`; the episodes ``resetting`` (those
+    that ended on the previous step) start afresh instead, as :func:`restart_batch` does
+    (``starts``, ``first_noise``, ``tracking_start_value``), with reward 0, not terminated, not
+    truncated; then the rewards, terminations, truncations (at ``max_episode_steps`` control
+    steps; inf: none), ``needs_reset`` (terminated or truncated) and :func:`info_columns`, whose
+    count of episodes still swinging up it returns."""
+    step_batch(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
+               observations, out)
+    if resetting.shape[0]:
+        restart_batch(resetting, starts, tracking_start_value, states, estimator, episode, first_noise, params,
+                      cfg, observations, out)
+    swinging = 0
+    for i in range(out.shape[0]):
+        rewards[i] = out[i, OUT_REWARD]
+        terminated[i] = out[i, OUT_TERMINATED] > 0.0
+        truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
+        needs_reset[i] = terminated[i] | truncated[i]
+        swinging += _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
+    for i in resetting:
+        rewards[i] = 0.0
+        terminated[i] = truncated[i] = needs_reset[i] = False
+    return swinging
+
+
+@intrinsic
+def _call_next_double(typing_context, function_address, state_address):  # type: ignore[no-untyped-def]
+    """``next_double(state)`` of a numpy bit generator's C interface (``bit_generator.ctypes``),
+    both given as addresses (uint64): unlike a ctypes function object, plain integers let the
+    callers be cached (the addresses are this process's) and cost nothing to pass."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        byte_pointer = ir.IntType(8).as_pointer()
+        function_type = ir.FunctionType(ir.DoubleType(), [byte_pointer])
+        function = builder.inttoptr(args[0], function_type.as_pointer())
+        return builder.call(function, [builder.inttoptr(args[1], byte_pointer)])
+
+    return types.float64(types.uint64, types.uint64), codegen
+
+
+def pcg64_next_double_address() -> int:
+    """The address of numpy's PCG64 ``next_double`` in this process (one C function for every
+    PCG64 generator), for :func:`pcg64_start_states`."""
+    return ctypes.cast(np.random.PCG64().ctypes.next_double, ctypes.c_void_p).value
+
+
+@_jit
+def pcg64_start_states(
+    next_double: int, state_addresses: np.ndarray, indices: np.ndarray, start_low: np.ndarray,
+    start_span: np.ndarray, starts: np.ndarray,
+) -> None:
+    """The start states ``starts[k] = start_low + start_span u`` (``EnvConfig.start_states``) of
+    the uniforms ``u = generators[indices[k]].random(4)``, drawn bit for bit as numpy draws them,
+    without a Python call per generator.
+
+    Parameters
+    ----------
+    next_double : address of PCG64's ``next_double`` (:func:`pcg64_next_double_address`).
+    state_addresses : (G,) uint64, the generators' ``bit_generator.ctypes.state_address``; each
+        must be a live PCG64 of this process.
+    indices : (K,) the generators to draw from, in order.
+    start_low, start_span : (4,) the start box.
+    starts : (K, 4), written.
+    """
+    for k in range(indices.shape[0]):
+        state = state_addresses[indices[k]]
+        for j in range(4):
+            starts[k, j] = start_low[j] + start_span[j] * _call_next_double(next_double, state)

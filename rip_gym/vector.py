@@ -33,6 +33,8 @@ from rip_gym.params import PARAM_NAMES, params_to_array
 
 __all__ = ["RIPTrackVectorEnv", "RIPSwingUpVectorEnv", "RotaryPendulumVectorEnv"]
 
+_NEXT_DOUBLE = tr.pcg64_next_double_address()
+
 
 class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N rotary-pendulum episodes in one batch; options as for the single env.
@@ -106,12 +108,20 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._pending_volts = np.zeros((n, self._delay))
         self._noise = np.zeros((n, decimation, 2))
         self._rngs: list[np.random.Generator] = []
+        self._rng_states: np.ndarray | None = None  # the PCG64 state addresses of _rngs (this process's)
         self._no_first_noise = np.zeros((n, 1, 2))
+        self._no_starts = np.zeros((0, 4))
+        self._tracking_start = 0.0 if self.task.tracking_from_start else math.nan  # at an episode's start
         # read-only arrays that info shares between steps
         self._phases = {name: _read_only(np.full(n, name)) for name in ("swing_up", "tracking")}
         every_env = _read_only(np.ones(n, dtype=bool))  # one mask serves every key
         self._info_masks = {f"_{key}": every_env for key in _INFO_KEYS}
         self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
+        # draw_episode draws only a start state without reset options (one plant, no impulses, no noise)
+        self._draws_start_only = (
+            self.config.fixed_plant_array is not None and not self.config.scenario.disturbances
+            and self._noise_std == 0.0
+        )
         self._fixed_params_info: dict[str, np.ndarray] | None = None
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
@@ -151,12 +161,21 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         for index in indices:
             if seeds[index] is not None:
                 self._rngs[index] = seeding.np_random(seeds[index])[0]
+                self._rng_states = None
         observations = self._last_observations.copy()
         out = self._last_out.copy()
-        self._reset_envs(indices, options, observations, out)
+        indices = np.asarray(indices, dtype=np.int64)
+        starts, first_noise = self._draw_episodes(indices, options)
+        tr.restart_batch(
+            indices, starts, self._tracking_start, self._states, self._estimator, self._episode, first_noise,
+            self._param_array, self._cfg, observations, out,
+        )
         self._needs_reset[indices] = False
         self._started = True
-        info = self._info(out)
+        tracking_start, time = np.empty(self.num_envs), np.empty(self.num_envs)
+        physics_error = np.empty(self.num_envs, dtype=bool)
+        swinging = tr.info_columns(out, self._episode, self.dt, tracking_start, time, physics_error)
+        info = self._info(out, tracking_start, time, physics_error, swinging)
         info.update(self._params_info(indices))
         self._last_observations, self._last_out = observations, out
         return observations, info
@@ -183,24 +202,23 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
         resetting = self._needs_reset.nonzero()[0]
         noise = self._draw_step_noise()
-        observations = np.empty((self.num_envs, tr.OBSERVATION_SIZE), dtype=np.float32)
-        out = np.empty((self.num_envs, tr.OUT_SIZE))
-        tr.step_batch(
-            self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._param_array, self._coefficients, self._cfg, observations, out,
-        )
-        rewards = np.empty(self.num_envs)
-        terminated = np.empty(self.num_envs, dtype=bool)
-        truncated = np.empty(self.num_envs, dtype=bool)
+        if resetting.size:  # drawn now, started after the step (which their rows sit out in effect)
+            starts, first_noise = self._draw_episodes(resetting, {})
+        else:
+            starts, first_noise = self._no_starts, self._no_first_noise
+        n = self.num_envs
+        observations = np.empty((n, tr.OBSERVATION_SIZE), dtype=np.float32)
+        out = np.empty((n, tr.OUT_SIZE))
+        rewards, terminated, truncated = np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        tracking_start, time, physics_error = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
         limit = math.inf if self.max_episode_steps is None else float(self.max_episode_steps)
-        tr.episode_ends(out, self._episode, limit, rewards, terminated, truncated, self._needs_reset)
-        if resetting.size:
-            self._reset_envs(resetting, {}, observations, out)
-            rewards[resetting] = 0.0
-            terminated[resetting] = False
-            truncated[resetting] = False
-            self._needs_reset[resetting] = False
-        info = self._info(out)
+        swinging = tr.step_and_restart(
+            self._states, self._estimator, self._episode, commands, noise, self._disturbances,
+            self._param_array, self._coefficients, self._cfg, limit, resetting, starts, first_noise,
+            self._tracking_start, self.dt, observations, out, rewards, terminated, truncated, self._needs_reset,
+            tracking_start, time, physics_error,
+        )
+        info = self._info(out, tracking_start, time, physics_error, swinging)
         if resetting.size:
             info.update(self._params_info(resetting))
         self._last_observations, self._last_out = observations, out
@@ -236,6 +254,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_renderers"] = []
+        state["_rng_states"] = None  # addresses in this process
         return state
 
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -260,19 +279,18 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             f" got {seed!r}"
         )
 
-    def _reset_envs(
-        self,
-        indices: np.ndarray,
-        options: Mapping[str, Any],
-        observations: np.ndarray,
-        out: np.ndarray,
-    ) -> None:
-        """Draw new episodes for ``indices`` (each from its own generator) and observe them."""
-        indices = np.asarray(indices, dtype=np.int64)
+    def _draw_episodes(self, indices: np.ndarray, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """Draw new episodes for ``indices`` (each from its own generator): their plants and
+        impulses are written here, their start states (len(indices), 4) and first encoder noise
+        (N, 1, 2) returned for :func:`rip_gym._transition.restart_batch`."""
+        if not options and self._draws_start_only and self._plant_is_fixed:
+            # an autoreset's usual case: the rows already hold the plant and its coefficients
+            if self._delay:
+                self._pending_volts[indices] = 0.0
+            return self._start_states(indices), self._no_first_noise
         row_states = _row_states(options["state"], self.num_envs) if "state" in options else None
         row_params = self._row_params(options["params"]) if "params" in options else None
         first_noise = np.zeros((self.num_envs, 1, 2)) if self._noise_std > 0.0 else self._no_first_noise
-        tracking_start = 0.0 if self.task.tracking_from_start else math.nan
         fixed = None if "params" in options else self.config.fixed_plant_array
         rows_were_fixed = self._plant_is_fixed and fixed is not None
         if fixed is None:
@@ -280,13 +298,11 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         elif len(indices) == self.num_envs:
             self._plant_is_fixed = True  # every sub-env now has the scenario's one plant
         has_disturbances = self._disturbances.shape[1] > 0
-        uniforms = None
-        if not options and fixed is not None and not has_disturbances and self._noise_std == 0.0:
-            # What draw_episode draws for such a plant (the start state only), for all at once:
-            # each sub-env's generator draws its own four uniforms, in the single env's order.
-            uniforms = np.array([self._rngs[i].random(4) for i in indices.tolist()]).reshape(-1, 4)
+        if not options and self._draws_start_only:
+            starts = self._start_states(indices)
         else:
-            for i in indices:
+            starts = np.empty((len(indices), 4))
+            for k, i in enumerate(indices):
                 rng = self._rngs[i]
                 row_options = dict(options)
                 if row_states is not None:
@@ -298,7 +314,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                     self._param_array[i] = params_to_array(episode.params)
                 if has_disturbances:
                     self._disturbances[i] = episode.disturbances
-                self._states[i] = episode.state
+                starts[k] = episode.state
                 if self._noise_std > 0.0:
                     first_noise[i, 0] = rng.standard_normal(2)
         if not rows_were_fixed:  # (else these rows hold the fixed plant and its coefficients)
@@ -307,18 +323,27 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             tr.fill_coefficients(self._param_array, indices, self._coefficients)
         if self._delay:
             self._pending_volts[indices] = 0.0
-        if uniforms is not None:  # the start states (EnvConfig.start_states), step 0 and the observation
-            tr.restart_batch(
-                indices, uniforms, self.config.start_low, self.config.start_span, tracking_start, self._states,
-                self._estimator, self._episode, first_noise, self._param_array, self._cfg, observations, out,
-            )
-        else:
-            self._episode[indices, 0] = 0.0
-            self._episode[indices, 1] = tracking_start
-            tr.observe_batch(
-                indices, self._states, self._estimator, self._episode,
-                first_noise, self._param_array, self._cfg, observations, out,
-            )
+        return starts, first_noise
+
+    def _start_states(self, indices: np.ndarray) -> np.ndarray:
+        """What ``draw_episode`` draws when :attr:`_draws_start_only` (the start state only), for
+        all ``indices`` at once: each sub-env's generator draws its own four uniforms, in the single
+        env's order."""
+        starts = np.empty((len(indices), 4))
+        tr.pcg64_start_states(
+            _NEXT_DOUBLE, self._generator_states(), indices, self.config.start_low, self.config.start_span, starts
+        )
+        return starts
+
+    def _generator_states(self) -> np.ndarray:
+        """The state addresses of the sub-envs' PCG64 generators (``seeding.np_random``'s kind),
+        for :func:`rip_gym._transition.pcg64_start_states`."""
+        if self._rng_states is None:
+            generators = [rng.bit_generator for rng in self._rngs]
+            if any(type(generator) is not np.random.PCG64 for generator in generators):
+                raise TypeError("pcg64_start_states reads PCG64 states only; a sub-env has another bit generator")
+            self._rng_states = np.array([generator.ctypes.state_address for generator in generators], dtype=np.uint64)
+        return self._rng_states
 
     def _row_params(self, value: Any) -> list[Mapping[str, Any]] | None:
         """The N parameter overrides of a per-sub-env ``options["params"]`` (each checked before any
@@ -347,10 +372,12 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             noise[i] = self._rngs[i].standard_normal(noise.shape[1:])
         return noise
 
-    def _info(self, out: np.ndarray) -> dict[str, Any]:
-        tracking_start, time = np.empty(self.num_envs), np.empty(self.num_envs)
-        physics_error = np.empty(self.num_envs, dtype=bool)
-        swinging = tr.info_columns(out, self._episode, self.dt, tracking_start, time, physics_error)
+    def _info(
+        self, out: np.ndarray, tracking_start: np.ndarray, time: np.ndarray, physics_error: np.ndarray,
+        swinging: int,
+    ) -> dict[str, Any]:
+        """The step's info from its ``out`` and the columns of :func:`rip_gym._transition.info_columns`
+        (``swinging``: how many sub-envs are still swinging up)."""
         if swinging == 0:
             phase = self._phases["tracking"]
         elif swinging == self.num_envs:

@@ -172,10 +172,12 @@ def test_vector_env_is_deterministic_for_a_seed() -> None:
     assert not np.array_equal(first[0][4], other[0][4])
 
 
+@pytest.mark.parametrize("scenario", ["stress", "nominal"])
 @pytest.mark.parametrize("num_envs", [3, 64])
-def test_pickled_vector_env_continues_identically(num_envs: int) -> None:
-    """A vector env pickled mid-episode and its copy continue identically."""
-    vec = make_vec(TRACK_ID, num_envs, scenario="stress", decimation=5, max_episode_steps=40)
+def test_pickled_vector_env_continues_identically(num_envs: int, scenario: str) -> None:
+    """A vector env pickled mid-episode and its copy continue identically, through autoresets
+    (``nominal``: the start states drawn in compiled code from each generator's own state)."""
+    vec = make_vec(TRACK_ID, num_envs, scenario=scenario, decimation=5, max_episode_steps=40)
     actions = random_actions(num_envs, 90, seed=2)
     vec.reset(seed=0)
     for action in actions[:30]:
@@ -186,6 +188,27 @@ def test_pickled_vector_env_continues_identically(num_envs: int) -> None:
         for x, y in zip(a[:4], b[:4]):
             assert np.array_equal(x, y)
         assert np.array_equal(a[4]["state"], b[4]["state"])
+
+
+def test_compiled_start_states_draw_as_numpy_generators_do() -> None:
+    """``pcg64_start_states`` gives ``EnvConfig.start_states(rng.random(4))`` of each selected
+    generator, bit for bit, and leaves each where ``rng.random(4)`` leaves it; others untouched."""
+    from gymnasium.utils import seeding
+
+    from rip_gym import _transition as tr
+    from rip_gym.env import TRACK_TASK, EnvConfig
+
+    config = EnvConfig.build(TRACK_TASK)
+    generators = [seeding.np_random(seed)[0] for seed in range(5)]
+    twins = [seeding.np_random(seed)[0] for seed in range(5)]
+    addresses = np.array([g.bit_generator.ctypes.state_address for g in generators], dtype=np.uint64)
+    indices = np.array([3, 0, 3])
+    starts = np.empty((3, 4))
+    tr.pcg64_start_states(tr.pcg64_next_double_address(), addresses, indices, config.start_low, config.start_span, starts)
+    expected = [config.start_states(twins[i].random(4)) for i in indices]
+    assert np.array_equal(starts, np.array(expected))
+    for generator, twin in zip(generators, twins):
+        assert np.array_equal(generator.random(3), twin.random(3))
 
 
 # --- spaces, metadata, info ------------------------------------------------------------------
