@@ -34,6 +34,7 @@ from rip_gym.params import PARAM_NAMES, params_to_array
 __all__ = ["RIPTrackVectorEnv", "RIPSwingUpVectorEnv", "RotaryPendulumVectorEnv"]
 
 _NEXT_DOUBLE = tr.pcg64_next_double_address()
+_PHASE_NAMES = np.array(["tracking", "swing_up"])  # by "still swinging up"
 
 
 class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -383,7 +384,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         elif swinging == self.num_envs:
             phase = self._phases["swing_up"]
         else:
-            phase = np.where(np.isnan(tracking_start), "swing_up", "tracking")
+            phase = _PHASE_NAMES.take(np.isnan(tracking_start).view(np.uint8))  # (np.where on strings: 3x)
         info: dict[str, Any] = {
             "state": out[:, tr.OUT_STATE],
             "measurement": out[:, tr.OUT_MEASUREMENT],
