@@ -112,7 +112,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._rng_states: np.ndarray | None = None  # the PCG64 state addresses of _rngs (this process's)
         self._no_first_noise = np.zeros((n, 1, 2))
         self._no_starts = np.zeros((0, 4))
-        self._tracking_start = 0.0 if self.task.tracking_from_start else math.nan  # at an episode's start
+        self._tracking_start_at_reset = 0.0 if self.task.tracking_from_start else math.nan
         # read-only arrays that info shares between steps
         self._phases = {name: _read_only(np.full(n, name)) for name in ("swing_up", "tracking")}
         every_env = _read_only(np.ones(n, dtype=bool))  # one mask serves every key
@@ -168,8 +168,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         indices = np.asarray(indices, dtype=np.int64)
         starts, first_noise = self._draw_episodes(indices, options)
         tr.restart_batch(
-            indices, starts, self._tracking_start, self._states, self._estimator, self._episode, first_noise,
-            self._param_array, self._cfg, observations, out,
+            indices, starts, self._tracking_start_at_reset, self._states, self._estimator, self._episode,
+            first_noise, self._param_array, self._cfg, observations, out,
         )
         self._needs_reset[indices] = False
         self._started = True
@@ -203,7 +203,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
         resetting = self._needs_reset.nonzero()[0]
         noise = self._draw_step_noise()
-        if resetting.size:  # drawn now, started after the step (which their rows sit out in effect)
+        if resetting.size:  # drawn now; the transition steps their rows too, then restarts them
             starts, first_noise = self._draw_episodes(resetting, {})
         else:
             starts, first_noise = self._no_starts, self._no_first_noise
@@ -216,8 +216,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         swinging = tr.step_and_restart(
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
             self._param_array, self._coefficients, self._cfg, limit, resetting, starts, first_noise,
-            self._tracking_start, self.dt, observations, out, rewards, terminated, truncated, self._needs_reset,
-            tracking_start, time, physics_error,
+            self._tracking_start_at_reset, self.dt, observations, out, rewards, terminated, truncated,
+            self._needs_reset, tracking_start, time, physics_error,
         )
         info = self._info(out, tracking_start, time, physics_error, swinging)
         if resetting.size:
@@ -342,8 +342,9 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if self._rng_states is None:
             generators = [rng.bit_generator for rng in self._rngs]
             if any(type(generator) is not np.random.PCG64 for generator in generators):
-                raise TypeError("pcg64_start_states reads PCG64 states only; a sub-env has another bit generator")
-            self._rng_states = np.array([generator.ctypes.state_address for generator in generators], dtype=np.uint64)
+                raise TypeError("pcg64_start_states reads PCG64 states only; a sub-env has another one")
+            addresses = [generator.ctypes.state_address for generator in generators]
+            self._rng_states = np.array(addresses, dtype=np.uint64)
         return self._rng_states
 
     def _row_params(self, value: Any) -> list[Mapping[str, Any]] | None:
