@@ -205,17 +205,38 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
 
 def step_split(num_envs: int) -> dict[str, float]:
     """Where one vector-env step goes [ns per env]: the whole ``step`` (random actions, episodes
-    ending and resetting at their steady rate) and the compiled transition alone, on that state."""
+    ending and resetting at their steady rate), its one compiled call (``step_and_restart``: the
+    transition, restarts, episode ends and info columns) timed in place, both from the fastest of
+    five runs, and the compiled transition alone on that state (best of five)."""
     envs, actions = _warm_vector_env(ENV_ID, num_envs, scenario=SCENARIO)
     cycle = itertools.cycle(actions)
-    step = _best_seconds_per_call(lambda: envs.step(next(cycle)), len(actions)) / num_envs * 1e9
+    compiled_call, seconds = tr.step_and_restart, [0.0]
+
+    def timed_call(*arguments: Any) -> int:
+        start = time.perf_counter()
+        result = compiled_call(*arguments)
+        seconds[0] += time.perf_counter() - start
+        return result
+
+    best = (math.inf, math.inf)  # (whole step, its compiled call) of the fastest repeat [s]
+    tr.step_and_restart = timed_call  # the vector env looks it up on each step
+    try:
+        for _ in range(5):
+            seconds[0] = 0.0
+            start = time.perf_counter()
+            for _ in range(len(actions)):
+                envs.step(next(cycle))
+            best = min(best, ((time.perf_counter() - start) / len(actions), seconds[0] / len(actions)))
+    finally:
+        tr.step_and_restart = compiled_call
+    step, call = (value / num_envs * 1e9 for value in best)
     raw = envs.unwrapped
     observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
     out = np.empty((num_envs, tr.OUT_SIZE))
     arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
                  raw._noise, raw._disturbances, raw._param_array, raw._coefficients, raw._cfg, observations, out)
     kernel = _best_seconds_per_call(lambda: tr.step_batch(*arguments), len(actions)) / num_envs * 1e9
-    return {"step_ns": step, "transition_ns": kernel}
+    return {"step_ns": step, "compiled_call_ns": call, "transition_ns": kernel}
 
 
 # --- controllers ---------------------------------------------------------------------------------
@@ -412,14 +433,16 @@ def markdown(record: dict[str, Any]) -> str:
         ("Where a vector-env step goes (random actions, episodes ending and resetting at their "
         "steady rate; best of five):"),
         "",
-        "| N | whole step [ns per env] | compiled transition | the Python around it (actions, resets, info) |",
-        "|---:|---:|---:|---:|",
+        ("| N | whole step [ns per env] | its one compiled call (transition, restarts, ends, info "
+         "columns) | of which the transition alone | the Python around the call (action checks, "
+         "reset draws, info) |"),
+        "|---:|---:|---:|---:|---:|",
     ]
     for n, figure in limit["split"].items():
-        share = figure["transition_ns"] / figure["step_ns"]
+        whole, call, transition = figure["step_ns"], figure["compiled_call_ns"], figure["transition_ns"]
         lines.append(
-            f"| {n} | {figure['step_ns']:.1f} | {figure['transition_ns']:.1f} ({100 * share:.0f} %) | "
-            f"{figure['step_ns'] - figure['transition_ns']:.1f} ({100 * (1 - share):.0f} %) |"
+            f"| {n} | {whole:.1f} | {call:.1f} ({100 * call / whole:.0f} %) | {transition:.1f} "
+            f"({100 * transition / whole:.0f} %) | {whole - call:.1f} ({100 * (whole - call) / whole:.0f} %) |"
         )
     if record.get("controllers"):
         lines += [
