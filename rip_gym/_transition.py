@@ -536,6 +536,8 @@ def info_columns(
 
 @_jit
 def step_and_restart(
+    actions: np.ndarray,
+    prepare: bool,
     states: np.ndarray,
     estimator: np.ndarray,
     episode: np.ndarray,
@@ -548,6 +550,11 @@ def step_and_restart(
     max_episode_steps: float,
     resetting: np.ndarray,
     starts: np.ndarray,
+    draw_starts: bool,
+    next_double: int,
+    generator_states: np.ndarray,
+    start_low: np.ndarray,
+    start_span: np.ndarray,
     first_noise: np.ndarray,
     tracking_start_value: float,
     control_dt: float,
@@ -561,12 +568,18 @@ def step_and_restart(
     time: np.ndarray,
     physics_error: np.ndarray,
 ) -> int:
-    """One vector-env step in one call: :func:`step_batch`; the episodes ``resetting`` (those
-    that ended on the previous step) start afresh instead, as :func:`restart_batch` does
+    """One vector-env step in one call: if ``prepare``, :func:`prepare_commands` of ``actions``
+    (returns -1, having changed nothing else, if one is not finite); if ``draw_starts``,
+    :func:`pcg64_start_states` into ``starts``; :func:`step_batch`; the episodes ``resetting``
+    (those that ended on the previous step) start afresh instead, as :func:`restart_batch` does
     (``starts``, ``first_noise``, ``tracking_start_value``), with reward 0, not terminated, not
     truncated; then the rewards, terminations, truncations (at ``max_episode_steps`` control
     steps; inf: none), ``needs_reset`` (terminated or truncated) and :func:`info_columns`, whose
     count of episodes still swinging up it returns."""
+    if prepare and not prepare_commands(actions, params, commands):
+        return -1
+    if draw_starts:
+        pcg64_start_states(next_double, generator_states, resetting, start_low, start_span, starts)
     step_batch(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
                observations, out)
     if resetting.shape[0]:

@@ -188,37 +188,42 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             from gymnasium.error import ResetNeeded
 
             raise ResetNeeded("Call reset() before step().")
-        commands = self._commands
-        if not (
-            type(actions) is np.ndarray
-            and actions.shape == (self.num_envs, 1)
-            and actions.dtype.kind == "f"
-            and tr.prepare_commands(actions, self._param_array, commands)
-        ):  # validate_action explains what is wrong, or converts
-            normalized = validate_action(actions, (self.num_envs, 1))
-            tr.prepare_commands(normalized, self._param_array, commands)
-        if self._delay:
-            commanded = commands[:, 0].copy()
-            commands[:, 0] = self._pending_volts[:, 0]
-            self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
+        n, commands = self.num_envs, self._commands
+        if not (type(actions) is np.ndarray and actions.shape == (n, 1) and actions.dtype.kind == "f"):
+            actions = validate_action(actions, (n, 1))  # explains what is wrong, or converts
         resetting = self._needs_reset.nonzero()[0]
-        noise = self._draw_step_noise()
-        if resetting.size:  # drawn now; the transition steps their rows too, then restarts them
-            starts, first_noise = self._draw_episodes(resetting, {})
+        # The usual case runs whole in the compiled call, which checks the actions before it changes
+        # anything (the restarts' start-state draws included); otherwise they are checked first here.
+        compiled = self._draws_start_only and not self._delay and (self._plant_is_fixed or not resetting.size)
+        if compiled:
+            starts = np.empty((resetting.size, 4)) if resetting.size else self._no_starts
+            first_noise = self._no_first_noise
         else:
-            starts, first_noise = self._no_starts, self._no_first_noise
-        n = self.num_envs
+            if not tr.prepare_commands(actions, self._param_array, commands):
+                validate_action(actions, (n, 1))  # raises: an action is not finite
+            if self._delay:
+                commanded = commands[:, 0].copy()
+                commands[:, 0] = self._pending_volts[:, 0]
+                self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
+            if resetting.size:  # drawn now; the transition steps their rows too, then restarts them
+                starts, first_noise = self._draw_episodes(resetting, {})
+            else:
+                starts, first_noise = self._no_starts, self._no_first_noise
+        noise = self._draw_step_noise()
         observations = np.empty((n, tr.OBSERVATION_SIZE), dtype=np.float32)
         out = np.empty((n, tr.OUT_SIZE))
         rewards, terminated, truncated = np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
         tracking_start, time, physics_error = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
         limit = math.inf if self.max_episode_steps is None else float(self.max_episode_steps)
         swinging = tr.step_and_restart(
-            self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._param_array, self._coefficients, self._cfg, limit, resetting, starts, first_noise,
-            self._tracking_start_at_reset, self.dt, observations, out, rewards, terminated, truncated,
-            self._needs_reset, tracking_start, time, physics_error,
+            actions, compiled, self._states, self._estimator, self._episode, commands, noise,
+            self._disturbances, self._param_array, self._coefficients, self._cfg, limit, resetting, starts,
+            compiled and resetting.size > 0, _NEXT_DOUBLE, self._generator_states(), self.config.start_low,
+            self.config.start_span, first_noise, self._tracking_start_at_reset, self.dt, observations, out,
+            rewards, terminated, truncated, self._needs_reset, tracking_start, time, physics_error,
         )
+        if swinging < 0:  # an action is not finite, and nothing has changed
+            validate_action(actions, (n, 1))  # raises
         info = self._info(out, tracking_start, time, physics_error, swinging)
         if resetting.size:
             info.update(self._params_info(resetting))

@@ -320,6 +320,27 @@ def test_bad_vector_action_raises_and_leaves_state_unchanged(bad: Any) -> None:
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[4]["state"], b[4]["state"])
 
 
+@pytest.mark.parametrize("scenario", ["nominal", "stress"])
+def test_bad_vector_action_with_resets_pending_changes_nothing(scenario: str) -> None:
+    """A non-finite action on a step that would restart ended sub-envs raises before anything is
+    drawn (``nominal``: the restarts are drawn inside the compiled call, after its action check)."""
+    vec, reference = (make_vec(TRACK_ID, 4, scenario=scenario, max_episode_steps=5) for _ in range(2))
+    vec.reset(seed=3)
+    reference.reset(seed=3)
+    action = np.full((4, 1), 0.3, dtype=np.float32)
+    for _ in range(5):
+        vec.step(action)
+        reference.step(action)
+    assert vec.unwrapped._needs_reset.all()  # every sub-env truncated: the next step restarts them
+    with pytest.raises(ValueError, match="action"):
+        vec.step(np.full((4, 1), np.nan, dtype=np.float32))
+    for _ in range(7):
+        a, b = vec.step(action), reference.step(action)
+        for x, y in zip(a[:4], b[:4]):
+            assert np.array_equal(x, y)
+        assert np.array_equal(a[4]["state"], b[4]["state"])
+
+
 def test_out_of_range_vector_actions_are_clipped() -> None:
     """Vector actions outside [-1, 1] act like +-1."""
     vec, reference = make_vec(TRACK_ID, 2), make_vec(TRACK_ID, 2)
