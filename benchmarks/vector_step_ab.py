@@ -1,0 +1,122 @@
+"""Paired A/B of the native vector env's step: this working tree against another git revision.
+
+``python benchmarks/vector_step_ab.py --baseline 8f46b11`` exports ``rip_gym`` at the baseline
+revision (``git archive``) into a temporary directory as the package ``rip_gym_baseline``, builds
+both vector envs (``RIPTrack`` with the ``nominal`` scenario, N sub-envs, random actions, episodes
+ending and resetting at their steady rate) in this one process, checks that they produce the same
+steps bit for bit, and then times them in alternating short runs, so that the machine's drift
+hits both alike. It prints each run's time per env step and the median ratio (this tree / the
+baseline): below 1 is faster. One process and alternation make it far less noisy than comparing
+two runs of ``benchmarks/speed.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPOSITORY = Path(__file__).resolve().parent.parent
+BASELINE_PACKAGE = "rip_gym_baseline"
+
+
+def export_baseline(revision: str, directory: Path) -> None:
+    """``rip_gym`` at ``revision`` as the package ``rip_gym_baseline`` under ``directory``."""
+    archive = subprocess.run(
+        ["git", "archive", revision, "rip_gym"], cwd=REPOSITORY, check=True, capture_output=True
+    ).stdout
+    with tarfile.open(fileobj=BytesIO(archive)) as tar:
+        if hasattr(tarfile, "data_filter"):  # Python >= 3.10.12
+            tar.extractall(directory, filter="data")
+        else:
+            tar.extractall(directory)  # our own repository's archive
+    package = directory / BASELINE_PACKAGE
+    (directory / "rip_gym").rename(package)
+    for source in package.rglob("*.py"):
+        text = source.read_text()
+        text = re.sub(r"\brip_gym\b(?=[.:\s])", BASELINE_PACKAGE, text)
+        source.write_text(text)
+
+
+def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.ndarray]]:
+    """A vector env after 1,000 steps of random actions, and its 64 actions."""
+    env = vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = [rng.uniform(-1.0, 1.0, (num_envs, 1)).astype(np.float32) for _ in range(64)]
+    for k in range(1000):
+        env.step(actions[k % len(actions)])
+    return env, actions
+
+
+def same_steps(baseline_class: Any, tree_class: Any, num_envs: int, steps: int = 300) -> bool:
+    """Whether both envs, reset alike, give bit-equal observations, rewards, flags and states."""
+    baseline = baseline_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    tree = tree_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    same = np.array_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
+    rng = np.random.default_rng(1)
+    for _ in range(steps):
+        action = rng.uniform(-1.5, 1.5, (num_envs, 1)).astype(np.float32)
+        a, b = baseline.step(action), tree.step(action)
+        same &= all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4]))
+        same &= np.array_equal(a[4]["state"], b[4]["state"])
+    return bool(same)
+
+
+def ns_per_env_step(env: Any, actions: list[np.ndarray], seconds: float) -> float:
+    """Wall time per env step [ns] of stepping ``actions`` over and over for about ``seconds``."""
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for action in actions:
+            env.step(action)
+        steps += len(actions)
+    return (time.perf_counter() - start) / steps / env.num_envs * 1e9
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", required=True, help="git revision to compare against")
+    parser.add_argument("--num-envs", type=int, default=1024, help="sub-envs N")
+    parser.add_argument("--runs", type=int, default=8, help="alternating runs of each")
+    parser.add_argument("--seconds", type=float, default=0.5, help="duration of one run [s]")
+    args = parser.parse_args(argv)
+    if args.num_envs < 1 or args.runs < 1 or args.seconds <= 0:
+        parser.error(
+            f"--num-envs and --runs must be >= 1 and --seconds > 0; got {args.num_envs}, {args.runs}, "
+            f"{args.seconds}"
+        )
+    sys.path.insert(0, str(REPOSITORY))
+    with tempfile.TemporaryDirectory() as directory:
+        export_baseline(args.baseline, Path(directory))
+        sys.path.insert(0, directory)
+        # this tree first: it registers the env ids, which the baseline's import then leaves alone
+        tree_class = importlib.import_module("rip_gym.vector").RIPTrackVectorEnv
+        baseline_class = importlib.import_module(f"{BASELINE_PACKAGE}.vector").RIPTrackVectorEnv
+        same = same_steps(baseline_class, tree_class, args.num_envs)
+        print(f"bit-equal steps: {same}")
+        baseline, tree = warm_env(baseline_class, args.num_envs, 0), warm_env(tree_class, args.num_envs, 0)
+        ratios = []
+        for _ in range(args.runs):
+            before, after = ns_per_env_step(*baseline, args.seconds), ns_per_env_step(*tree, args.seconds)
+            ratios.append(after / before)
+            print(f"{args.baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {after / before:.3f}")
+    print(
+        f"median ratio (this tree / {args.baseline}) over {args.runs} alternating runs, N = {args.num_envs}: "
+        f"{statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
+    )
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
