@@ -114,7 +114,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._no_starts = np.zeros((0, 4))
         self._tracking_start_at_reset = 0.0 if self.task.tracking_from_start else math.nan
         # read-only arrays that info shares between steps
-        self._phases = {name: _read_only(np.full(n, name)) for name in ("swing_up", "tracking")}
+        self._phases = {str(name): _read_only(np.full(n, name)) for name in _PHASE_NAMES}
         every_env = _read_only(np.ones(n, dtype=bool))  # one mask serves every key
         self._info_masks = {f"_{key}": every_env for key in _INFO_KEYS}
         self._plant_is_fixed = False  # every sub-env has the scenario's fixed plant
@@ -289,11 +289,6 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """Draw new episodes for ``indices`` (each from its own generator): their plants and
         impulses are written here, their start states (len(indices), 4) and first encoder noise
         (N, 1, 2) returned for :func:`rip_gym._transition.restart_batch`."""
-        if not options and self._draws_start_only and self._plant_is_fixed:
-            # an autoreset's usual case: the rows already hold the plant and its coefficients
-            if self._delay:
-                self._pending_volts[indices] = 0.0
-            return self._start_states(indices), self._no_first_noise
         row_states = _row_states(options["state"], self.num_envs) if "state" in options else None
         row_params = self._row_params(options["params"]) if "params" in options else None
         first_noise = np.zeros((self.num_envs, 1, 2)) if self._noise_std > 0.0 else self._no_first_noise
