@@ -17,7 +17,7 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _rk4, _sincos
 
@@ -335,6 +335,41 @@ def _finish_chunk(
         observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
 
 
+def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
+    """The ends of a step of the episodes ``first, ..., first + m - 1`` from :func:`_finish_chunk`'s
+    scratch ``columns`` of them: ``ends`` is ``(max_episode_steps, control_dt, rewards,
+    terminated, truncated, needs_reset, tracking_start, time, physics_error)`` (the outputs of
+    :func:`step_and_restart` before its restarts), or ``()`` for none. In compiled code an overload
+    picks by the type of ``ends``, so that ``()`` costs nothing."""
+    if len(ends) == 0:
+        return
+    (
+        max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
+        physics_error,
+    ) = ends
+    steps, t0, failed, reward, ended = columns[2], columns[3], columns[6], columns[16], columns[17]
+    for k in range(m):
+        i = first + k
+        rewards[i] = reward[k]
+        terminated[i] = ended[k] > 0.0
+        truncated[i] = steps[k] >= max_episode_steps
+        needs_reset[i] = terminated[i] | truncated[i]
+        tracking_start[i] = t0[k]
+        time[i] = steps[k] * control_dt
+        physics_error[i] = failed[k] > 0.0
+
+
+def _no_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
+    """:func:`_write_ends` of ``ends = ()``."""
+
+
+@overload(_write_ends, inline="always", jit_options={"cache": True, "nogil": True, "error_model": "numpy"})
+def _write_ends_compiled(ends: tuple, columns: tuple, first: int, m: int):  # type: ignore[no-untyped-def]
+    if not ends.count:
+        return _no_ends
+    return _write_ends
+
+
 @_inline
 def _finish_episodes(
     indices: np.ndarray,
@@ -346,11 +381,12 @@ def _finish_episodes(
     observations: np.ndarray,
     out: np.ndarray,
     every_episode: bool,
+    ends: tuple,
 ) -> None:
     """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
     (every episode, in order, if ``every_episode``) at their current state and time, written to
-    ``episode``, ``out`` and ``observations``; ``out``'s voltage and physics-error columns are
-    read. Batch-first, as :func:`_advance`."""
+    ``episode``, ``out`` and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`);
+    ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
     n = indices.shape[0]
     if n <= _FEW:
         block = np.empty((18, n))
@@ -359,6 +395,7 @@ def _finish_episodes(
                    block[16], block[17])
         _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns,
                       every_episode)
+        _write_ends(ends, columns, 0, n)
         return
     size = min(n, _CHUNK)
     columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
@@ -366,8 +403,10 @@ def _finish_episodes(
                np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
                np.empty(size), np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
-        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first,
-                      min(_CHUNK, n - first), columns, every_episode)
+        m = min(_CHUNK, n - first)
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first, m,
+                      columns, every_episode)
+        _write_ends(ends, columns, first, m)
 
 
 @_jit
@@ -382,7 +421,7 @@ def _finish(
     out: np.ndarray,
 ) -> None:
     """:func:`_finish_episodes` of the episodes ``indices``."""
-    _finish_episodes(indices, states, estimator, episode, commands, cfg, observations, out, False)
+    _finish_episodes(indices, states, estimator, episode, commands, cfg, observations, out, False, ())
 
 
 @_jit
@@ -394,10 +433,11 @@ def _finish_all(
     cfg: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
+    ends: tuple,
 ) -> None:
     """:func:`_finish_episodes` of every episode."""
     _finish_episodes(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, observations, out,
-                     True)
+                     True, ends)
 
 
 @_jit
@@ -435,7 +475,7 @@ def step_batch(
     and reports ``physics_error`` (and terminates).
     """
     _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
-    _finish_all(states, estimator, episode, commands, cfg, observations, out)
+    _finish_all(states, estimator, episode, commands, cfg, observations, out, ())
 
 
 @_jit
@@ -570,31 +610,34 @@ def step_and_restart(
 ) -> int:
     """One vector-env step in one call: if ``prepare``, :func:`prepare_commands` of ``actions``
     (returns -1, having changed nothing else, if one is not finite); if ``draw_starts``,
-    :func:`pcg64_start_states` into ``starts``; :func:`step_batch`; the episodes ``resetting``
-    (those that ended on the previous step) start afresh instead, as :func:`restart_batch` does
-    (``starts``, ``first_noise``, ``tracking_start_value``), with reward 0, not terminated, not
-    truncated; then the rewards, terminations, truncations (at ``max_episode_steps`` control
-    steps; inf: none), ``needs_reset`` (terminated or truncated) and :func:`info_columns`, whose
-    count of episodes still swinging up it returns."""
+    :func:`pcg64_start_states` into ``starts``; the transition of :func:`step_batch`, which here
+    also writes the rewards, terminations, truncations (at ``max_episode_steps`` control steps;
+    inf: none), ``needs_reset`` (terminated or truncated) and :func:`info_columns` from its own
+    scratch columns (a second pass over ``out`` took about 5 % of the step at N = 1024); then the
+    episodes ``resetting`` (those that ended on the previous step) start afresh instead, as
+    :func:`restart_batch` does (``starts``, ``first_noise``, ``tracking_start_value``), with reward
+    0, not terminated, not truncated. Returns how many episodes are still swinging up (tracking
+    start NaN)."""
     if prepare and not prepare_commands(actions, params, commands):
         return -1
     if draw_starts:
         pcg64_start_states(next_double, generator_states, resetting, start_low, start_span, starts)
-    step_batch(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
-               observations, out)
+    _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
+    _finish_all(
+        states, estimator, episode, commands, cfg, observations, out,
+        (max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
+         physics_error),
+    )
     if resetting.shape[0]:
         restart_batch(resetting, starts, tracking_start_value, states, estimator, episode, first_noise, params,
                       cfg, observations, out)
+        for i in resetting:
+            rewards[i] = 0.0
+            terminated[i] = truncated[i] = needs_reset[i] = False
+            _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
     swinging = 0
-    for i in range(out.shape[0]):
-        rewards[i] = out[i, OUT_REWARD]
-        terminated[i] = out[i, OUT_TERMINATED] > 0.0
-        truncated[i] = episode[i, EPISODE_STEPS] >= max_episode_steps
-        needs_reset[i] = terminated[i] | truncated[i]
-        swinging += _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
-    for i in resetting:
-        rewards[i] = 0.0
-        terminated[i] = truncated[i] = needs_reset[i] = False
+    for i in range(tracking_start.shape[0]):
+        swinging += math.isnan(tracking_start[i])
     return swinging
 
 

@@ -144,7 +144,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             )
         seeds = self._seeds(seed)
         if reset_mask is None:
-            indices = np.arange(self.num_envs)
+            indices, mask = np.arange(self.num_envs), np.ones(self.num_envs, dtype=bool)
         else:
             mask = np.asarray(reset_mask)
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
@@ -156,7 +156,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                     "options['reset_mask']: the first reset must reset every sub-env, got "
                     f"{reset_mask!r}"
                 )
-            indices = np.flatnonzero(mask)
+            indices, mask = np.flatnonzero(mask), mask.copy()
         if not self._rngs:
             self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         for index in indices:
@@ -177,7 +177,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         physics_error = np.empty(self.num_envs, dtype=bool)
         swinging = tr.info_columns(out, self._episode, self.dt, tracking_start, time, physics_error)
         info = self._info(out, tracking_start, time, physics_error, swinging)
-        info.update(self._params_info(indices))
+        info.update(self._params_info(indices, mask))
         self._last_observations, self._last_out = observations, out
         return observations, info
 
@@ -192,6 +192,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if not (type(actions) is np.ndarray and actions.shape == (n, 1) and actions.dtype.kind == "f"):
             actions = validate_action(actions, (n, 1))  # explains what is wrong, or converts
         resetting = self._needs_reset.nonzero()[0]
+        restarting = self._needs_reset.copy() if resetting.size else None  # info's "_params" mask
         # The usual case runs whole in the compiled call, which checks the actions before it changes
         # anything (the restarts' start-state draws included); otherwise they are checked first here.
         compiled = self._draws_start_only and not self._delay and (self._plant_is_fixed or not resetting.size)
@@ -226,7 +227,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             validate_action(actions, (n, 1))  # raises
         info = self._info(out, tracking_start, time, physics_error, swinging)
         if resetting.size:
-            info.update(self._params_info(resetting))
+            info.update(self._params_info(resetting, restarting))
         self._last_observations, self._last_out = observations, out
         return observations, rewards, terminated, truncated, info
 
@@ -400,9 +401,9 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         info.update(self._info_masks)
         return info
 
-    def _params_info(self, indices: np.ndarray) -> dict[str, Any]:
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[indices] = True
+    def _params_info(self, indices: np.ndarray, mask: np.ndarray) -> dict[str, Any]:
+        """Info's ``params`` of the sub-envs ``indices`` (whose entries of ``mask``, a fresh array
+        that info keeps, are the True ones)."""
         if self._plant_is_fixed:
             # every sub-env has the same plant, in every episode: read-only columns, built once
             if self._fixed_params_info is None:

@@ -9,6 +9,7 @@ and the argument validation are checked here directly.
 
 from __future__ import annotations
 
+import math
 import pickle
 from typing import Any
 
@@ -104,6 +105,10 @@ def assert_vector_matches_singles(
                 where
             )
             assert vinfo["phase"][i] == info["phase"], where
+            single_start = math.nan if info["tracking_start"] is None else info["tracking_start"]
+            assert np.array_equal(vinfo["tracking_start"][i], single_start, equal_nan=True), where
+            assert vinfo["physics_error"][i] == ("physics_error" in info), where
+            assert ("_params" in vinfo and vinfo["_params"][i]) == needs_reset[i], where
             needs_reset[i] = terminated or truncated
             endings += int(needs_reset[i])
     vec.close()
