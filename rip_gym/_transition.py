@@ -132,6 +132,7 @@ def _advance_chunk(
     pole = cfg[CFG_VELOCITY_POLE]
     rate_gain = (1.0 - pole) / physics_dt
     sigma = cfg[CFG_NOISE_STD]
+    noisy = sigma != 0.0  # else the noise is not read
     quantize = cfg[CFG_QUANTIZE] > 0.0
     h = physics_dt / substeps
     control_dt = physics_dt * decimation
@@ -163,9 +164,10 @@ def _advance_chunk(
                 )
         for k in range(m):
             i = first + k
+            theta_sample = th[k] + sigma * noise[i, j, 0] if noisy else th[k]
+            alpha_sample = al[k] + sigma * noise[i, j, 1] if noisy else al[k]
             theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k] = _filtered(
-                _encoder(th[k] + sigma * noise[i, j, 0], counts_per_radian[k]),
-                _encoder(al[k] + sigma * noise[i, j, 1], counts_per_radian[k]),
+                _encoder(theta_sample, counts_per_radian[k]), _encoder(alpha_sample, counts_per_radian[k]),
                 theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k], pole, rate_gain,
             )
     for k in range(m):
