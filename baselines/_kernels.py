@@ -1,6 +1,7 @@
-"""Compiled per-step update of the observer-based controllers (one loop over the batch).
+"""Compiled per-step update of the controllers (one loop over the batch).
 
-The arithmetic is that of :class:`baselines.policies.LQRPolicy` (see its docstring); it is
+The arithmetic is that of :class:`baselines.policies.PDPolicy` and
+:class:`baselines.policies.LQRPolicy` (see their docstrings); it is
 compiled so that one controller step of a single observation costs a few microseconds, well inside
 the 1 ms period of the 1 kHz loop. So are the checks and the action scaling around every
 ``predict`` (:func:`all_finite`, :func:`normalized_actions`): numpy's reductions and chained
@@ -32,6 +33,28 @@ def normalized_actions(volts: np.ndarray, voltage_limit: float, actions: np.ndar
         value = volts[i] / voltage_limit
         # NaN stays NaN, as in np.clip (min and max would not keep it)
         actions[i, 0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)  # noqa: FURB136
+
+
+@numba.njit(cache=True, nogil=True)
+def pd_step(observations: np.ndarray, gains: np.ndarray, known_input: np.ndarray, volts: np.ndarray) -> None:
+    """The PD law of :class:`baselines.policies.PDPolicy` for every row.
+
+    Parameters
+    ----------
+    observations : (N, 8) env observations.
+    gains : (4,) ``(k_p,theta, k_p,alpha, k_d,theta, k_d,alpha)`` [V/rad, V/rad, V s/rad, V s/rad].
+    known_input : (N,) volts added to the law's output.
+    volts : (N,) commanded voltage, written.
+    """
+    for i in range(observations.shape[0]):
+        alpha = math.atan2(observations[i, 1], observations[i, 2])
+        volts[i] = (
+            gains[0] * (observations[i, 5] - observations[i, 0])
+            - gains[1] * alpha
+            + gains[2] * (observations[i, 6] - observations[i, 3])
+            - gains[3] * observations[i, 4]
+            + known_input[i]
+        )
 
 
 @numba.njit(cache=True, nogil=True)

@@ -41,6 +41,7 @@ from baselines._kernels import (
     all_finite,
     normalized_actions,
     observer_controller_step,
+    pd_step,
     raise_energy_margin,
     swing_up_step,
 )
@@ -250,15 +251,9 @@ class PDPolicy(_Policy):
         return cls(design.K, plant.dt, plant.voltage_limit)
 
     def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
-        k_theta, k_alpha, k_omega, k_beta = self.gains
-        alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
-        return (
-            k_theta * (batch[:, _OBS["theta_reference"]] - batch[:, _OBS["theta"]])
-            - k_alpha * alpha
-            + k_omega * (batch[:, _OBS["omega_reference"]] - batch[:, _OBS["omega"]])
-            - k_beta * batch[:, _OBS["beta"]]
-            + known_input
-        )
+        volts = np.empty(batch.shape[0])
+        pd_step(batch, self.gains, known_input, volts)
+        return volts
 
 
 class LQRPolicy(_Policy):

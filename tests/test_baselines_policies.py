@@ -331,6 +331,24 @@ def test_known_input_adds_to_the_command(policies: dict[str, Any], kind: str) ->
             policy.predict(obs, known_input=bad)
 
 
+def test_pd_is_its_documented_law(policies: dict[str, Any]) -> None:
+    """PD's volts are ``k_p,theta (theta_d - theta) - k_p,alpha alpha + k_d,theta (omega_d -
+    omega) - k_d,alpha beta`` plus the known input, alpha from the encoder's sine and cosine."""
+    policy = policies["pd"]
+    obs = _observations(64, seed=7, hanging_fraction=0.25).astype(np.float64)
+    added = np.random.default_rng(7).normal(0, 0.5, 64)
+    k_theta, k_alpha, k_omega, k_beta = policy.gains
+    alpha = np.arctan2(obs[:, 1], obs[:, 2])
+    volts = (
+        k_theta * (obs[:, 5] - obs[:, 0]) - k_alpha * alpha + k_omega * (obs[:, 6] - obs[:, 3])
+        - k_beta * obs[:, 4] + added
+    )
+    action, _ = policy.predict(obs, known_input=added)
+    expected = np.clip(volts / policy.voltage_limit, -1, 1).astype(np.float32)
+    np.testing.assert_allclose(action[:, 0], expected, rtol=1e-6, atol=1e-7)
+    assert 0 < np.count_nonzero(np.abs(expected) < 1) < 64  # some inside the limit, some clipped
+
+
 def test_pd_ignores_state(policies: dict[str, Any]) -> None:
     """PD is memoryless: whatever state SB3 passes back (None), it returns None."""
     obs = _observations(2, seed=6)
