@@ -587,6 +587,33 @@ def _accumulate(
             settled[i] += 1
 
 
+@numba.njit(cache=True, nogil=True)
+def _record(
+    k: int,
+    rows: np.ndarray,
+    time: np.ndarray,
+    state: np.ndarray,
+    reference: np.ndarray,
+    error: np.ndarray,
+    voltage: np.ndarray,
+    tracking: np.ndarray,
+    d_f: np.ndarray,
+    traces: np.ndarray,
+) -> None:
+    """Sample ``k`` of the sub-envs ``rows`` into ``traces`` (len(TRACE_NAMES), steps + 1,
+    len(rows)), in the order of :data:`TRACE_NAMES`."""
+    for column in range(rows.shape[0]):
+        row = rows[column]
+        traces[0, k, column] = time[row]
+        traces[1, k, column] = state[row, 0]
+        traces[2, k, column] = reference[row, 0]
+        traces[3, k, column] = error[row, 1]
+        traces[4, k, column] = error[row, 0]
+        traces[5, k, column] = voltage[row]
+        traces[6, k, column] = 1.0 if tracking[row] else 0.0
+        traces[7, k, column] = d_f[row]
+
+
 def rollout(
     env: Any,
     controllers: Sequence[Controller],
@@ -650,7 +677,8 @@ def rollout(
     max_alpha = np.zeros(n)
     max_theta = np.zeros(n)
     active = np.ones(n, dtype=bool)
-    traces = {name: np.full((steps + 1, record.size), np.nan) for name in TRACE_NAMES}
+    trace_table = np.full((len(TRACE_NAMES), steps + 1, record.size), np.nan)
+    traces = dict(zip(TRACE_NAMES, trace_table, strict=True))
     d_f = np.full(n, np.nan)
     memories: list[Any] = [None] * len(controllers)
 
@@ -665,14 +693,10 @@ def rollout(
             max_alpha, max_theta, settled_squared, settled, tracking,
         )
         if record.size:  # rows past their episode's end are blanked after the loop
-            traces["time"][k] = info["time"][record]
-            traces["theta"][k] = info["state"][record, 0]
-            traces["theta_d"][k] = info["reference"][record, 0]
-            traces["alpha"][k] = error[record, 1]
-            traces["e_theta"][k] = error[record, 0]
-            traces["voltage"][k] = info["voltage"][record]
-            traces["tracking"][k] = tracking[record]
-            traces["d_f"][k] = d_f[record]
+            _record(
+                k, record, info["time"], info["state"], info["reference"], error, info["voltage"], tracking,
+                d_f, trace_table,
+            )
 
     observations, info = env.reset(seed=[int(s) for s in seeds], options=dict(reset_options or {}))
     book(0, info)
