@@ -60,17 +60,23 @@ def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.
     return env, actions
 
 
+def bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same shape, dtype and bytes (unlike ``np.array_equal``, -0.0 differs from 0.0 and a NaN
+    equals itself)."""
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
 def same_steps(baseline_class: Any, tree_class: Any, num_envs: int, steps: int = 300) -> bool:
     """Whether both envs, reset alike, give bit-equal observations, rewards, flags and states."""
     baseline = baseline_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
     tree = tree_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
-    same = np.array_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
+    same = bit_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
     rng = np.random.default_rng(1)
     for _ in range(steps):
         action = rng.uniform(-1.5, 1.5, (num_envs, 1)).astype(np.float32)
         a, b = baseline.step(action), tree.step(action)
-        same &= all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4]))
-        same &= np.array_equal(a[4]["state"], b[4]["state"])
+        same &= all(bit_equal(x, y) for x, y in zip(a[:4], b[:4]))
+        same &= bit_equal(a[4]["state"], b[4]["state"])
     return bool(same)
 
 
