@@ -50,7 +50,7 @@ _inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always
 @_inline
 def _wrap(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
-    wrapped = angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
+    wrapped = angle - 2.0 * math.pi * np.floor((angle + math.pi) / (2.0 * math.pi))
     return angle if (angle >= -math.pi) & (angle < math.pi) else wrapped
 
 
@@ -58,7 +58,7 @@ def _wrap(angle: float) -> float:
 def _encoder(angle: float, counts_per_radian: float) -> float:
     """The angle rounded to whole encoder counts (unchanged if counts_per_radian is 0)."""
     counts = angle * counts_per_radian
-    rounded = math.floor(counts + 0.5) / counts_per_radian
+    rounded = np.floor(counts + 0.5) / counts_per_radian  # np.floor: see rip_gym.dynamics._sincos
     # beyond 2^52 counts every float is a whole count
     return rounded if (counts_per_radian > 0.0) & (abs(counts) < 2.0**52) else angle
 
@@ -123,7 +123,12 @@ def _advance_chunk(
     columns: tuple[np.ndarray, ...],
 ) -> None:
     """:func:`_advance` of the episodes ``first, ..., first + m - 1``, in the scratch ``columns``
-    (12 arrays of at least m elements)."""
+    (12 arrays of at least m elements).
+
+    The loops index views of the chunk's rows from 0: the compiler can prove such indices
+    non-negative and drops numba's wraparound of negative indices, which would otherwise make it
+    load each SIMD lane on its own.
+    """
     th, al, om, be, theta_measured, alpha_measured, omega_estimate, beta_estimate = columns[:8]
     volts, counts_per_radian, arm_torque, pendulum_torque = columns[8:]
     physics_dt = cfg[CFG_PHYSICS_DT]
@@ -136,50 +141,55 @@ def _advance_chunk(
     quantize = cfg[CFG_QUANTIZE] > 0.0
     h = physics_dt / substeps
     control_dt = physics_dt * decimation
+    end = first + m
+    states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
+    episode, params, out = episode[first:end], params[first:end], out[first:end]
+    coefficient_rows = (
+        coefficients[0, first:end], coefficients[1, first:end], coefficients[2, first:end],
+        coefficients[3, first:end], coefficients[4, first:end], coefficients[5, first:end],
+        coefficients[6, first:end], coefficients[7, first:end], coefficients[8, first:end],
+        coefficients[9, first:end], coefficients[10, first:end], coefficients[11, first:end],
+    )
     for k in range(m):
-        i = first + k
-        th[k], al[k], om[k], be[k] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-        theta_measured[k], alpha_measured[k] = estimator[i, 0], estimator[i, 1]
-        omega_estimate[k], beta_estimate[k] = estimator[i, 2], estimator[i, 3]
-        volts[k] = _amplifier(commands[i, 0], params[i, _VMAX], params[i, _DB])
-        counts_per_radian[k] = params[i, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+        th[k], al[k], om[k], be[k] = states[k, 0], states[k, 1], states[k, 2], states[k, 3]
+        theta_measured[k], alpha_measured[k] = estimator[k, 0], estimator[k, 1]
+        omega_estimate[k], beta_estimate[k] = estimator[k, 2], estimator[k, 3]
+        volts[k] = _amplifier(commands[k, 0], params[k, _VMAX], params[k, _DB])
+        counts_per_radian[k] = params[k, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
         arm_torque[k] = pendulum_torque[k] = 0.0
     for j in range(decimation):
         if disturbances.shape[1]:
             for k in range(m):
-                i = first + k
                 arm_torque[k], pendulum_torque[k] = _pulse_torques(
-                    disturbances, i, episode[i, EPISODE_STEPS] * control_dt + j * physics_dt, physics_dt
+                    disturbances, first + k, episode[k, EPISODE_STEPS] * control_dt + j * physics_dt, physics_dt
                 )
         for _ in range(substeps):
             for k in range(m):
-                i = first + k
                 c = (
-                    coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
-                    coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
-                    coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
+                    coefficient_rows[0][k], coefficient_rows[1][k], coefficient_rows[2][k],
+                    coefficient_rows[3][k], coefficient_rows[4][k], coefficient_rows[5][k],
+                    coefficient_rows[6][k], coefficient_rows[7][k], coefficient_rows[8][k],
+                    coefficient_rows[9][k], coefficient_rows[10][k], coefficient_rows[11][k],
                 )
                 th[k], al[k], om[k], be[k] = _rk4(
                     th[k], al[k], om[k], be[k], volts[k], arm_torque[k], pendulum_torque[k], h, c
                 )
         for k in range(m):
-            i = first + k
-            theta_sample = th[k] + sigma * noise[i, j, 0] if noisy else th[k]
-            alpha_sample = al[k] + sigma * noise[i, j, 1] if noisy else al[k]
+            theta_sample = th[k] + sigma * noise[k, j, 0] if noisy else th[k]
+            alpha_sample = al[k] + sigma * noise[k, j, 1] if noisy else al[k]
             theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k] = _filtered(
                 _encoder(theta_sample, counts_per_radian[k]), _encoder(alpha_sample, counts_per_radian[k]),
                 theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k], pole, rate_gain,
             )
     for k in range(m):
-        i = first + k
         finite = _all_finite(th[k], al[k], om[k], be[k], omega_estimate[k], beta_estimate[k])
         if finite:  # else keep the last finite state and estimate
-            states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th[k], al[k], om[k], be[k]
-            estimator[i, 0], estimator[i, 1] = theta_measured[k], alpha_measured[k]
-            estimator[i, 2], estimator[i, 3] = omega_estimate[k], beta_estimate[k]
-        out[i, OUT_VOLTAGE] = volts[k]
-        out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
-        episode[i, EPISODE_STEPS] += 1.0
+            states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
+            estimator[k, 0], estimator[k, 1] = theta_measured[k], alpha_measured[k]
+            estimator[k, 2], estimator[k, 3] = omega_estimate[k], beta_estimate[k]
+        out[k, OUT_VOLTAGE] = volts[k]
+        out[k, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+        episode[k, EPISODE_STEPS] += 1.0
 
 
 @_jit
@@ -304,8 +314,13 @@ def _finish_chunk(
     catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
     voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
     state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
+    end = first + m
+    rows = indices[first:end]
+    if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
+        states, estimator, episode, commands = states[first:end], estimator[first:end], episode[first:end], commands[first:end]
+        observations, out = observations[first:end], out[first:end]
     for k in range(m):
-        i = first + k if every_episode else indices[first + k]
+        i = k if every_episode else rows[k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
         alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
@@ -320,7 +335,7 @@ def _finish_chunk(
             voltage_penalty, fall_angle, arm_limit,
         )
     for k in range(m):
-        i = first + k if every_episode else indices[first + k]
+        i = k if every_episode else rows[k]
         episode[i, EPISODE_TRACKING_START] = t0[k]
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
         out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
@@ -350,15 +365,17 @@ def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
         physics_error,
     ) = ends
     steps, t0, failed, reward, ended = columns[2], columns[3], columns[6], columns[16], columns[17]
+    end = first + m  # views indexed from 0, as in _advance_chunk
+    rewards, terminated, truncated, needs_reset = rewards[first:end], terminated[first:end], truncated[first:end], needs_reset[first:end]
+    tracking_start, time, physics_error = tracking_start[first:end], time[first:end], physics_error[first:end]
     for k in range(m):
-        i = first + k
-        rewards[i] = reward[k]
-        terminated[i] = ended[k] > 0.0
-        truncated[i] = steps[k] >= max_episode_steps
-        needs_reset[i] = terminated[i] | truncated[i]
-        tracking_start[i] = t0[k]
-        time[i] = steps[k] * control_dt
-        physics_error[i] = failed[k] > 0.0
+        rewards[k] = reward[k]
+        terminated[k] = ended[k] > 0.0
+        truncated[k] = steps[k] >= max_episode_steps
+        needs_reset[k] = terminated[k] | truncated[k]
+        tracking_start[k] = t0[k]
+        time[k] = steps[k] * control_dt
+        physics_error[k] = failed[k] > 0.0
 
 
 def _no_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:

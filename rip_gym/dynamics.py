@@ -79,14 +79,16 @@ def _sincos(x: float) -> tuple[float, float]:
     calls, and keep a loop scalar. It agrees with libm bit for bit on about 70 % of arguments
     and differs by 1 ulp on the rest.
     """
-    quadrant_count = math.floor(x * 0.63661977236758134308 + 0.5)
+    # np.floor, not math.floor: numba's math.floor returns an int, and the round trip through
+    # int64 has no AVX2 instruction, so each lane would leave the SIMD registers for it.
+    quadrant_count = np.floor(x * 0.63661977236758134308 + 0.5)
     r = ((x - quadrant_count * _PIO2_1) - quadrant_count * _PIO2_2) - quadrant_count * _PIO2_3
     z = r * r
     sine = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     half_z = 0.5 * z
     w = 1.0 - half_z
     cosine = w + (((1.0 - w) - half_z) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
-    quadrant = quadrant_count - 4.0 * math.floor(quadrant_count * 0.25)  # 0, 1, 2 or 3
+    quadrant = quadrant_count - 4.0 * np.floor(quadrant_count * 0.25)  # 0, 1, 2 or 3
     odd = quadrant == 1.0 or quadrant == 3.0
     sin_sign = -1.0 if quadrant >= 2.0 else 1.0
     cos_sign = -1.0 if quadrant == 1.0 or quadrant == 2.0 else 1.0
