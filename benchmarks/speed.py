@@ -137,14 +137,23 @@ def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0, *
 # --- the arithmetic limit ----------------------------------------------------------------------
 
 
+ARITHMETIC_LOOP_OPERATIONS = 8 * 3 * 2 + 7
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _arithmetic_loop(x: np.ndarray, out: np.ndarray) -> None:
-    """48 dependent multiply-adds per element, over contiguous elements (vectorized)."""
+    """Per element, 8 independent chains of 3 multiply-adds, then 7 additions joining them
+    (``ARITHMETIC_LOOP_OPERATIONS``), over contiguous elements (vectorized): the throughput of
+    multiplications and additions, as the transition's independent episodes allow, not the
+    latency of one dependent chain."""
     for i in range(x.shape[0]):
         value = x[i]
-        for _ in range(24):
-            value = value * 0.999 + 0.001
-        out[i] = value
+        a, b, c, d = value * 0.99 + 0.01, value * 0.98 + 0.02, value * 0.97 + 0.03, value * 0.96 + 0.04
+        e, f, g, h = value * 0.95 + 0.05, value * 0.94 + 0.06, value * 0.93 + 0.07, value * 0.92 + 0.08
+        for _ in range(2):
+            a, b, c, d = a * 0.99 + 0.01, b * 0.98 + 0.02, c * 0.97 + 0.03, d * 0.96 + 0.04
+            e, f, g, h = e * 0.95 + 0.05, f * 0.94 + 0.06, g * 0.93 + 0.07, h * 0.92 + 0.08
+        out[i] = ((a + b) + (c + d)) + ((e + f) + (g + h))
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -159,7 +168,7 @@ def _division_loop(x: np.ndarray, out: np.ndarray) -> None:
         out[i] = 1.0 / (x[i] + 2.0)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(error_model="numpy")  # not cached: numba's cache would not see a change to _sincos
 def _sincos_loop(x: np.ndarray, out: np.ndarray) -> None:
     for i in range(x.shape[0]):
         s, c = _sincos(x[i])
@@ -183,7 +192,7 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
     """The transition's operation counts, the machine's throughput for them, the time they add up
     to per env step, and the compiled transition's measured time per env step [ns]."""
     costs = {
-        "arithmetic": _ns_per_element(_arithmetic_loop) / 48.0,
+        "arithmetic": _ns_per_element(_arithmetic_loop) / ARITHMETIC_LOOP_OPERATIONS,
         "sqrt": _ns_per_element(_sqrt_loop),
         "division": _ns_per_element(_division_loop),
         "sincos": _ns_per_element(_sincos_loop),
@@ -409,7 +418,9 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         ("Operations per env step of the transition (1 kHz, one RK4 step; counted in "
         "`rip_gym/_transition.py` and `rip_gym/dynamics.py`) and this machine's measured time per "
-        f"operation in a vectorized loop over {limit['num_envs']} contiguous elements:"),
+        f"operation in a vectorized loop over {limit['num_envs']} contiguous elements, its operations "
+        "independent of each other as the episodes are (throughput; a dependent chain would measure "
+        "latency):"),
         "",
         "| operation | per env step | ns each | ns per env step |",
         "|---|---:|---:|---:|",
