@@ -64,16 +64,14 @@ ENV_ID = "rip_gym/RIPTrack-v1"
 SCENARIO = "nominal"
 
 # Operations per env step of the transition at decimation 1, one RK4 substep, counted in the
-# source: per acceleration evaluation (4 per RK4 step) one sin/cos pair, one sqrt, two divisions
-# and 42 other arithmetic operations; 8 per stage for the stage state; 24 for the RK4 sum; the
-# encoders and filter 20, 2 divisions, 2 floors; the outputs (reference, wraps, reward, observation)
-# 2 sin/cos pairs, 2 divisions and 40 other operations.
-OPERATIONS = {
-    "arithmetic": 4 * (42 + 8) + 24 + 20 + 40,
-    "sqrt": 4,
-    "division": 4 * 2 + 2 + 2,
-    "sincos": 4 + 2,
-}
+# source. The physics (``_advance``): per acceleration evaluation (4 per RK4 step) one sin/cos
+# pair, one sqrt, two divisions and 42 other arithmetic operations; 8 per stage for the stage
+# state; 24 for the RK4 sum; the encoders and filter 20, 2 divisions, 2 floors. The outputs
+# (``_finish_all``: reference, wraps, reward, observation): 2 sin/cos pairs, 2 divisions and 40
+# other operations.
+PHYSICS_OPERATIONS = {"arithmetic": 4 * (42 + 8) + 24 + 20, "sqrt": 4, "division": 4 * 2 + 2, "sincos": 4}
+OUTPUT_OPERATIONS = {"arithmetic": 40, "sqrt": 0, "division": 2, "sincos": 2}
+OPERATIONS = {kind: PHYSICS_OPERATIONS[kind] + OUTPUT_OPERATIONS[kind] for kind in PHYSICS_OPERATIONS}
 
 
 def single_env_rate(env_id: str, seconds: float, seed: int = 0, **options: Any) -> float:
@@ -198,7 +196,10 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "sincos": _ns_per_element(_sincos_loop),
     }
     libm_sincos = _ns_per_element(_libm_loop)
-    limit = sum(OPERATIONS[kind] * costs[kind] for kind in OPERATIONS)
+    def time_of(operations: dict[str, int]) -> float:
+        return sum(operations[kind] * costs[kind] for kind in operations)
+
+    limit = time_of(OPERATIONS)
     split = {str(n): step_split(n) for n in sorted({1024, num_envs})}
     return {
         "split": split,
@@ -206,6 +207,8 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "ns_per_operation": costs,
         "libm_sincos_ns": libm_sincos,
         "limit_ns_per_step": limit,
+        "physics_limit_ns_per_step": time_of(PHYSICS_OPERATIONS),
+        "outputs_limit_ns_per_step": time_of(OUTPUT_OPERATIONS),
         "libm_limit_ns_per_step": limit + OPERATIONS["sincos"] * (libm_sincos - costs["sincos"]),
         "kernel_ns_per_step": split[str(num_envs)]["transition_ns"],
         "num_envs": num_envs,
@@ -216,7 +219,9 @@ def step_split(num_envs: int) -> dict[str, float]:
     """Where one vector-env step goes [ns per env]: the whole ``step`` (random actions, episodes
     ending and resetting at their steady rate), its one compiled call (``step_and_restart``: the
     transition, restarts, episode ends and info columns) timed in place, both from the fastest of
-    five runs, and the compiled transition alone on that state (best of five)."""
+    five runs, and the compiled transition alone on that state (best of five), and its two parts
+    alone: the physics (``_advance``: amplifier, RK4, encoders, velocity filter) and the outputs
+    (``_finish_all``: catch, reference, errors, reward, termination, observation)."""
     envs, actions = _warm_vector_env(ENV_ID, num_envs, scenario=SCENARIO)
     cycle = itertools.cycle(actions)
     compiled_call, seconds = tr.step_and_restart, [0.0]
@@ -244,8 +249,16 @@ def step_split(num_envs: int) -> dict[str, float]:
     out = np.empty((num_envs, tr.OUT_SIZE))
     arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
                  raw._noise, raw._disturbances, raw._param_array, raw._coefficients, raw._cfg, observations, out)
-    kernel = _best_seconds_per_call(lambda: tr.step_batch(*arguments), len(actions)) / num_envs * 1e9
-    return {"step_ns": step, "compiled_call_ns": call, "transition_ns": kernel}
+    states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg = arguments[:9]
+    parts = {
+        "transition_ns": lambda: tr.step_batch(*arguments),
+        "physics_ns": lambda: tr._advance(
+            states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out
+        ),
+        "outputs_ns": lambda: tr._finish_all(states, estimator, episode, commands, cfg, observations, out, ()),
+    }
+    figures = {name: _best_seconds_per_call(part, len(actions)) / num_envs * 1e9 for name, part in parts.items()}
+    return {"step_ns": step, "compiled_call_ns": call, **figures}
 
 
 # --- controllers ---------------------------------------------------------------------------------
@@ -445,16 +458,29 @@ def markdown(record: dict[str, Any]) -> str:
         "steady rate; best of five):"),
         "",
         ("| N | whole step [ns per env] | its one compiled call (transition, restarts, ends, info "
-         "columns) | of which the transition alone | the Python around the call (action checks, "
+         "columns) | of which the transition alone | its physics alone (RK4, encoders, filter) | its "
+         "outputs alone (reference, reward, observation) | the Python around the call (action checks, "
          "reset draws, info) |"),
-        "|---:|---:|---:|---:|---:|",
+        "|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, figure in limit["split"].items():
         whole, call, transition = figure["step_ns"], figure["compiled_call_ns"], figure["transition_ns"]
+        physics, outputs = figure.get("physics_ns", math.nan), figure.get("outputs_ns", math.nan)
         lines.append(
             f"| {n} | {whole:.1f} | {call:.1f} ({100 * call / whole:.0f} %) | {transition:.1f} "
-            f"({100 * transition / whole:.0f} %) | {whole - call:.1f} ({100 * (whole - call) / whole:.0f} %) |"
+            f"({100 * transition / whole:.0f} %) | {physics:.1f} | {outputs:.1f} | {whole - call:.1f} "
+            f"({100 * (whole - call) / whole:.0f} %) |"
         )
+    at_limit_size = limit["split"][str(limit["num_envs"])]
+    if "physics_ns" in at_limit_size and "physics_limit_ns_per_step" in limit:
+        physics, outputs = at_limit_size["physics_ns"], at_limit_size["outputs_ns"]
+        physics_limit, outputs_limit = limit["physics_limit_ns_per_step"], limit["outputs_limit_ns_per_step"]
+        lines += [
+            "",
+            (f"At N = {limit['num_envs']} the physics takes {physics:.1f} ns per env step against "
+             f"{physics_limit:.1f} ns for its operations ({physics / physics_limit:.1f}x), the outputs "
+             f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
+        ]
     if record.get("controllers"):
         lines += [
             "",
