@@ -196,6 +196,7 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "sincos": _ns_per_element(_sincos_loop),
     }
     libm_sincos = _ns_per_element(_libm_loop)
+
     def time_of(operations: dict[str, int]) -> float:
         return sum(operations[kind] * costs[kind] for kind in operations)
 
@@ -465,22 +466,21 @@ def markdown(record: dict[str, Any]) -> str:
     ]
     for n, figure in limit["split"].items():
         whole, call, transition = figure["step_ns"], figure["compiled_call_ns"], figure["transition_ns"]
-        physics, outputs = figure.get("physics_ns", math.nan), figure.get("outputs_ns", math.nan)
+        physics, outputs = figure["physics_ns"], figure["outputs_ns"]
         lines.append(
             f"| {n} | {whole:.1f} | {call:.1f} ({100 * call / whole:.0f} %) | {transition:.1f} "
             f"({100 * transition / whole:.0f} %) | {physics:.1f} | {outputs:.1f} | {whole - call:.1f} "
             f"({100 * (whole - call) / whole:.0f} %) |"
         )
     at_limit_size = limit["split"][str(limit["num_envs"])]
-    if "physics_ns" in at_limit_size and "physics_limit_ns_per_step" in limit:
-        physics, outputs = at_limit_size["physics_ns"], at_limit_size["outputs_ns"]
-        physics_limit, outputs_limit = limit["physics_limit_ns_per_step"], limit["outputs_limit_ns_per_step"]
-        lines += [
-            "",
-            (f"At N = {limit['num_envs']} the physics takes {physics:.1f} ns per env step against "
-             f"{physics_limit:.1f} ns for its operations ({physics / physics_limit:.1f}x), the outputs "
-             f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
-        ]
+    physics, outputs = at_limit_size["physics_ns"], at_limit_size["outputs_ns"]
+    physics_limit, outputs_limit = limit["physics_limit_ns_per_step"], limit["outputs_limit_ns_per_step"]
+    lines += [
+        "",
+        (f"At N = {limit['num_envs']} the physics takes {physics:.1f} ns per env step against "
+         f"{physics_limit:.1f} ns for its operations ({physics / physics_limit:.1f}x), the outputs "
+         f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
+    ]
     if record.get("controllers"):
         lines += [
             "",
