@@ -12,6 +12,8 @@ In one run, every figure as a ratio against a reference measured in the same run
   ``rip_gym._transition`` and ``rip_gym.dynamics``), this machine's measured throughput for each
   kind (vectorized arithmetic, sqrt, division, the vectorizable sin/cos, libm's sin and cos), the
   time they add up to, and the compiled transition's measured time per env step;
+* the RK4 loop alone against the latency of one RK4 step and the throughput of its operations,
+  and the same loop compiled with its instructions in source order (LLVM options in a subprocess);
 * the baseline controllers: one batched ``predict`` for N = 1024 observations per env, and one
   scalar step;
 * PPO (stable-baselines3) training steps/s on ``agents.vec_env.NativeVecEnv`` against
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import math
 import os
 import platform
@@ -50,7 +53,7 @@ import numpy as np
 import rip_gym
 from experiments.common import atomic_write_json, atomic_write_text
 from rip_gym import _transition as tr
-from rip_gym.dynamics import _sincos
+from rip_gym.dynamics import _VMAX, _rk4, _sincos
 
 TARGETS = {
     "single_vs_pendulum": 1.5,
@@ -213,6 +216,114 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "libm_limit_ns_per_step": limit + OPERATIONS["sincos"] * (libm_sincos - costs["sincos"]),
         "kernel_ns_per_step": split[str(num_envs)]["transition_ns"],
         "num_envs": num_envs,
+        "rk4": rk4_figures(costs),
+    }
+
+
+# --- the RK4 loop: the latency of one iteration, not the throughput of its operations -------------
+
+
+# The RK4 step's own operations (``PHYSICS_OPERATIONS`` without the encoders and filter).
+RK4_OPERATIONS = {"arithmetic": 4 * (42 + 8) + 24, "sqrt": 4, "division": 4 * 2, "sincos": 4}
+# LLVM options for the study of the loop's instruction order (set in a subprocess of their own,
+# never in the library): keep the source order (no machine scheduler, the instruction selector's
+# "source" order) and let the vectorizer interleave two 4-episode groups per iteration.
+RESCHEDULING_LLVM_OPTIONS = ("-enable-misched=false", "-pre-RA-sched=source", "-force-vector-interleave=2")
+
+
+@numba.njit(error_model="numpy")  # not cached: numba's cache would not see a change to _rk4
+def _rk4_chain(theta: float, alpha: float, omega: float, beta: float, volts: float,
+               coefficients: tuple[float, ...], h: float, steps: int) -> float:
+    """``steps`` RK4 steps of one episode, each from the state the one before left: their time is
+    the latency of one step (its longest chain of dependent operations)."""
+    for _ in range(steps):
+        theta, alpha, omega, beta = _rk4(theta, alpha, omega, beta, volts, 0.0, 0.0, h, coefficients)
+    return theta + alpha + omega + beta
+
+
+@numba.njit(error_model="numpy")  # not cached, as _rk4_chain
+def _rk4_columns(states: np.ndarray, volts: np.ndarray, coefficients: np.ndarray, h: float, steps: int) -> None:
+    """``steps`` RK4 steps of the episodes of ``states`` (N, 4), updated, as
+    ``rip_gym._transition._advance_chunk`` runs them: one loop over contiguous fresh columns, the
+    episodes independent, which the compiler vectorizes."""
+    m = states.shape[0]
+    th, al, om, be, v, zero = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.zeros(m)
+    rows = (coefficients[0], coefficients[1], coefficients[2], coefficients[3], coefficients[4], coefficients[5],
+            coefficients[6], coefficients[7], coefficients[8], coefficients[9], coefficients[10], coefficients[11])
+    for k in range(m):
+        th[k], al[k], om[k], be[k], v[k] = states[k, 0], states[k, 1], states[k, 2], states[k, 3], volts[k]
+    for _ in range(steps):
+        for k in range(m):
+            c = (rows[0][k], rows[1][k], rows[2][k], rows[3][k], rows[4][k], rows[5][k], rows[6][k], rows[7][k],
+                 rows[8][k], rows[9][k], rows[10][k], rows[11][k])
+            th[k], al[k], om[k], be[k] = _rk4(th[k], al[k], om[k], be[k], v[k], zero[k], zero[k], h, c)
+    for k in range(m):
+        states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
+
+
+def _simd_lanes() -> int:
+    """float64 lanes of this machine's widest vector registers, as LLVM sees them."""
+    import llvmlite.binding as llvm
+
+    features = llvm.get_host_cpu_features()
+    return 8 if features.get("avx512f") else 4 if features.get("avx") else 2
+
+
+def rk4_inputs(num_envs: int = tr._CHUNK) -> dict[str, np.ndarray]:
+    """States and plant coefficients of the nominal vector env after its warm-up
+    (:func:`_warm_vector_env`), random terminal voltages (seeded) and the RK4 step [s]."""
+    envs, _ = _warm_vector_env(ENV_ID, num_envs, scenario=SCENARIO)
+    raw = envs.unwrapped
+    inputs = {
+        "states": raw._states.copy(),
+        "volts": np.random.default_rng(0).uniform(-1.0, 1.0, num_envs) * raw._param_array[:, _VMAX],
+        "coefficients": np.ascontiguousarray(raw._coefficients),
+        "h": np.array(raw._cfg[tr.CFG_PHYSICS_DT] / raw._cfg[tr.CFG_SUBSTEPS]),
+    }
+    envs.close()
+    return inputs
+
+
+def rk4_loop(inputs: dict[str, np.ndarray], steps: int = 200) -> dict[str, float]:
+    """The RK4 loop over the episodes of ``inputs`` (:func:`rk4_inputs`) [ns per episode and step]
+    against the latency of one RK4 step (a dependent chain of steps of one episode)."""
+    states, volts, coefficients, h = inputs["states"], inputs["volts"], inputs["coefficients"], float(inputs["h"])
+    _rk4_columns(states.copy(), volts, coefficients, h, 1)
+    columns = _best_seconds_per_call(lambda: _rk4_columns(states.copy(), volts, coefficients, h, steps), 20)
+    copies = _best_seconds_per_call(lambda: _rk4_columns(states.copy(), volts, coefficients, h, 0), 20)
+    c = tuple(float(value) for value in coefficients[:, 0])
+    chain_steps = 100 * steps
+    _rk4_chain(*states[0], volts[0], c, h, 1)
+    chain = _best_seconds_per_call(lambda: _rk4_chain(*states[0], volts[0], c, h, chain_steps), 3)
+    return {
+        "loop_ns": (columns - copies) / (steps * states.shape[0]) * 1e9,
+        "step_latency_ns": chain / chain_steps * 1e9,
+        "lanes": _simd_lanes(),
+    }
+
+
+def rk4_loop_rescheduled(inputs: dict[str, np.ndarray]) -> dict[str, Any]:
+    """:func:`rk4_loop` in a fresh process with ``RESCHEDULING_LLVM_OPTIONS`` set before anything
+    is compiled (and numba's cache in a scratch folder, so that nothing compiled there is kept)."""
+    with tempfile.TemporaryDirectory() as folder:
+        np.savez(Path(folder) / "inputs.npz", **inputs)
+        result = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), "--rk4-loop-only", str(Path(folder) / "inputs.npz"),
+             *(f"--llvm-option={option}" for option in RESCHEDULING_LLVM_OPTIONS)],
+            check=True, capture_output=True, text=True, env={**os.environ, "NUMBA_CACHE_DIR": folder},
+        )
+    return {"llvm_options": list(RESCHEDULING_LLVM_OPTIONS), **json.loads(result.stdout)}
+
+
+def rk4_figures(costs: dict[str, float]) -> dict[str, Any]:
+    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations at
+    ``costs`` [ns per operation], and the loop with its instructions in source order
+    (:func:`rk4_loop_rescheduled`)."""
+    inputs = rk4_inputs()
+    return {
+        **rk4_loop(inputs),
+        "operations_limit_ns": sum(count * costs[kind] for kind, count in RK4_OPERATIONS.items()),
+        "rescheduled": rk4_loop_rescheduled(inputs),
     }
 
 
@@ -481,6 +592,29 @@ def markdown(record: dict[str, Any]) -> str:
          f"{physics_limit:.1f} ns for its operations ({physics / physics_limit:.1f}x), the outputs "
          f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
     ]
+    rk4 = limit["rk4"]
+    iteration = rk4["loop_ns"] * rk4["lanes"]
+    lines += [
+        "",
+        "### The RK4 loop runs at the latency of one iteration",
+        "",
+        (f"The RK4 loop alone (`_rk4_columns` here: the loop of `rip_gym._transition._advance_chunk` over "
+         f"one chunk of {tr._CHUNK} nominal episodes) takes **{rk4['loop_ns']:.1f} ns** per episode step, "
+         f"against {rk4['operations_limit_ns']:.1f} ns for the throughput of its operations "
+         f"({', '.join(f'{count} {kind}' for kind, count in RK4_OPERATIONS.items())}). One RK4 step of one "
+         f"episode, each step from the state the one before left (`_rk4_chain`), takes "
+         f"{rk4['step_latency_ns']:.1f} ns: the latency of its longest chain of dependent operations, "
+         f"through the sin/cos, division and square root of one stage after another. An iteration of the "
+         f"loop steps {rk4['lanes']} episodes (the SIMD lanes) and takes {rk4['lanes']} x {rk4['loop_ns']:.1f} = "
+         f"{iteration:.0f} ns, {iteration / rk4['step_latency_ns']:.2f}x that latency: consecutive iterations, "
+         "independent as they are, do not overlap. The processor starts the next iteration's operations "
+         "early only when they come soon after in the instruction order. With the instructions in source "
+         "order and two groups of episodes interleaved per iteration (LLVM options "
+         f"{', '.join(f'`{option}`' for option in rk4['rescheduled']['llvm_options'])}, set in a process "
+         "of their own; the library sets none: they are global to the process and its other compiled code) "
+         f"the same loop takes {rk4['rescheduled']['loop_ns']:.1f} ns: the instruction order LLVM picks, "
+         "not the arithmetic, is what the loop waits on."),
+    ]
     if record.get("controllers"):
         lines += [
             "",
@@ -523,7 +657,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--markdown", type=Path, default=None, help="write the report here (docs/benchmarks.md)")
     parser.add_argument("--skip-training", action="store_true", help="leave out the PPO training figures")
     parser.add_argument("--skip-experiments", action="store_true", help="leave out table2 and compare")
+    parser.add_argument("--rk4-loop-only", type=Path, default=None, metavar="INPUTS",
+                        help="only print rk4_loop of these inputs (.npz of rk4_inputs) as JSON")
+    parser.add_argument("--llvm-option", action="append", default=[],
+                        help="with --rk4-loop-only: set this LLVM option before compiling (repeatable)")
     args = parser.parse_args(argv)
+    if args.rk4_loop_only is not None:
+        import llvmlite.binding as llvm
+
+        for option in args.llvm_option:
+            llvm.set_option("", option)
+        with np.load(args.rk4_loop_only, allow_pickle=False) as inputs:
+            print(json.dumps(rk4_loop(dict(inputs))))
+        return 0
     if args.seconds <= 0 or args.repeats < 1 or min(args.num_envs) < 1:
         parser.error(
             f"--seconds must be > 0, --repeats >= 1 and --num-envs >= 1; got {args.seconds}, "
@@ -593,6 +739,10 @@ def main(argv: list[str] | None = None) -> int:
     limit = record["limit"]
     print(f"transition: {limit['kernel_ns_per_step']:.1f} ns per env step; arithmetic limit "
           f"{limit['limit_ns_per_step']:.1f} ns (libm sin/cos: {limit['libm_limit_ns_per_step']:.1f} ns)")
+    rk4 = limit["rk4"]
+    print(f"RK4 loop: {rk4['loop_ns']:.1f} ns per episode step; one step's latency {rk4['step_latency_ns']:.1f} ns "
+          f"/ {rk4['lanes']} lanes; operations {rk4['operations_limit_ns']:.1f} ns; in source order "
+          f"{rk4['rescheduled']['loop_ns']:.1f} ns")
     for name, verdict in verdicts.items():
         print(f"{name}: {verdict}")
     if record["training"]:
