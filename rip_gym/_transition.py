@@ -78,6 +78,20 @@ def _filtered(
 
 
 @_inline
+def _sample(
+    k: int, theta: float, alpha: float, counts_per_radian: np.ndarray, theta_measured: np.ndarray,
+    alpha_measured: np.ndarray, omega_estimate: np.ndarray, beta_estimate: np.ndarray, pole: float,
+    rate_gain: float,
+) -> None:
+    """Episode ``k``'s encoder sample of the angles (``theta``, ``alpha``) and its velocity filter
+    update, in the scratch columns."""
+    theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k] = _filtered(
+        _encoder(theta, counts_per_radian[k]), _encoder(alpha, counts_per_radian[k]), theta_measured[k],
+        alpha_measured[k], omega_estimate[k], beta_estimate[k], pole, rate_gain,
+    )
+
+
+@_inline
 def _pulse_torques(
     disturbances: np.ndarray, i: int, step_start: float, physics_dt: float
 ) -> tuple[float, float]:
@@ -174,13 +188,15 @@ def _advance_chunk(
                 th[k], al[k], om[k], be[k] = _rk4(
                     th[k], al[k], om[k], be[k], volts[k], arm_torque[k], pendulum_torque[k], h, c
                 )
-        for k in range(m):
-            theta_sample = th[k] + sigma * noise[k, j, 0] if noisy else th[k]
-            alpha_sample = al[k] + sigma * noise[k, j, 1] if noisy else al[k]
-            theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k] = _filtered(
-                _encoder(theta_sample, counts_per_radian[k]), _encoder(alpha_sample, counts_per_radian[k]),
-                theta_measured[k], alpha_measured[k], omega_estimate[k], beta_estimate[k], pole, rate_gain,
-            )
+        # two loops: the strided loads of the noise would keep the noiseless loop off the SIMD lanes
+        if noisy:
+            for k in range(m):
+                _sample(k, th[k] + sigma * noise[k, j, 0], al[k] + sigma * noise[k, j, 1], counts_per_radian,
+                        theta_measured, alpha_measured, omega_estimate, beta_estimate, pole, rate_gain)
+        else:
+            for k in range(m):
+                _sample(k, th[k], al[k], counts_per_radian, theta_measured, alpha_measured, omega_estimate,
+                        beta_estimate, pole, rate_gain)
     for k in range(m):
         finite = _all_finite(th[k], al[k], om[k], be[k], omega_estimate[k], beta_estimate[k])
         if finite:  # else keep the last finite state and estimate
@@ -306,10 +322,10 @@ def _finish_chunk(
 ) -> None:
     """:func:`_finish` of the episodes ``indices[first : first + m]`` (``first, ..., first + m - 1``
     if ``every_episode``: strided rather than indirect access, which the compiler vectorizes), in
-    the scratch ``columns`` (18 arrays of at least m elements)."""
+    the scratch ``columns`` (19 arrays of at least m elements)."""
     th, al, steps, t0, alpha_measured, action, failed = columns[:7]
     sin_phase, cos_phase, sin_seen, cos_seen = columns[7:11]
-    theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = columns[11:]
+    theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated, phase = columns[11:]
     control_dt = cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION]
     catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
     voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
@@ -319,15 +335,22 @@ def _finish_chunk(
     if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
         states, estimator, episode, commands = states[first:end], estimator[first:end], episode[first:end], commands[first:end]
         observations, out = observations[first:end], out[first:end]
+    # chosen here, not per episode: a load from one of two arrays keeps a loop off the SIMD lanes
+    seen = states if state_seen else estimator  # observed angle and rates: columns 0, 2, 3 of either
     for k in range(m):
         i = k if every_episode else rows[k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
         alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
+    # Three loops, not one: an iteration that chains the catch, the phase and its sine and cosine
+    # waits on that whole chain before the next can start (see docs/benchmarks.md, the RK4 loop).
     for k in range(m):
         time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
         t0[k] = start
-        sin_phase[k], cos_phase[k] = _sincos(frequency * (time - start) if not math.isnan(start) else 0.0)
+        phase[k] = frequency * (time - start) if not math.isnan(start) else 0.0
+    for k in range(m):
+        sin_phase[k], cos_phase[k] = _sincos(phase[k])
+    for k in range(m):
         sin_seen[k], cos_seen[k] = _sincos(al[k] if state_seen else alpha_measured[k])
     for k in range(m):
         theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k] = _outputs(
@@ -344,11 +367,11 @@ def _finish_chunk(
         out[i, OUT_REWARD] = reward[k]
         out[i, OUT_TERMINATED] = terminated[k]
         out[i, OUT_TRACKING_START] = t0[k]
-        observations[i, 0] = states[i, 0] if state_seen else estimator[i, 0]
+        observations[i, 0] = seen[i, 0]
         observations[i, 1] = sin_seen[k]
         observations[i, 2] = cos_seen[k]
-        observations[i, 3] = states[i, 2] if state_seen else estimator[i, 2]
-        observations[i, 4] = states[i, 3] if state_seen else estimator[i, 3]
+        observations[i, 3] = seen[i, 2]
+        observations[i, 4] = seen[i, 3]
         observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
 
 
@@ -370,9 +393,11 @@ def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
     tracking_start, time, physics_error = tracking_start[first:end], time[first:end], physics_error[first:end]
     for k in range(m):
         rewards[k] = reward[k]
-        terminated[k] = ended[k] > 0.0
-        truncated[k] = steps[k] >= max_episode_steps
-        needs_reset[k] = terminated[k] | truncated[k]
+        # from values, not read back from the flags just written (which could alias, for all the
+        # compiler knows, and would keep the loop off the SIMD lanes)
+        episode_terminated, episode_truncated = ended[k] > 0.0, steps[k] >= max_episode_steps
+        terminated[k], truncated[k] = episode_terminated, episode_truncated
+        needs_reset[k] = episode_terminated | episode_truncated
         tracking_start[k] = t0[k]
         time[k] = steps[k] * control_dt
         physics_error[k] = failed[k] > 0.0
@@ -408,10 +433,10 @@ def _finish_episodes(
     ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
     n = indices.shape[0]
     if n <= _FEW:
-        block = np.empty((18, n))
+        block = np.empty((19, n))
         columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
                    block[8], block[9], block[10], block[11], block[12], block[13], block[14], block[15],
-                   block[16], block[17])
+                   block[16], block[17], block[18])
         _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns,
                       every_episode)
         _write_ends(ends, columns, 0, n)
@@ -420,7 +445,7 @@ def _finish_episodes(
     columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
                np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
                np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size))
+               np.empty(size), np.empty(size), np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
         m = min(_CHUNK, n - first)
         _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first, m,

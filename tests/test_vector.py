@@ -20,6 +20,7 @@ from conftest import ENV_IDS, SWING_UP_ID, TRACK_ID
 from gymnasium.vector import AutoresetMode
 
 import rip_gym
+from rip_gym import _transition as tr
 from rip_gym.params import PARAM_NAMES
 from rip_gym.vector import RIPSwingUpVectorEnv, RIPTrackVectorEnv
 
@@ -48,7 +49,7 @@ def random_actions(num_envs: int, steps: int, seed: int = 0) -> np.ndarray:
     return rng.uniform(-1.2, 1.2, (steps, num_envs, 1)).astype(np.float32)
 
 
-def vector_rollout(vec: gym.vector.VectorEnv, seed: int, actions: np.ndarray) -> list[tuple]:
+def vector_rollout(vec: gym.vector.VectorEnv, seed: int | list[int], actions: np.ndarray) -> list[tuple]:
     """Reset with ``seed`` and step ``actions``; returns copies of every (obs, reward, terminated,
     truncated, info state) (reward/flags are zeros/False for the reset)."""
     obs, info = vec.reset(seed=seed)
@@ -149,19 +150,29 @@ def test_sub_envs_equal_single_envs_with_state_observation_and_decimation() -> N
     assert endings >= 3
 
 
-@pytest.mark.parametrize("scenario", ["nominal", "stress"])
+@pytest.mark.parametrize(
+    "options",
+    [{"scenario": "nominal"}, {"scenario": "stress"}, {"scenario": "noisy"},
+     {"scenario": "nominal", "observation": "state"}],
+)
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_large_batch_matches_small_batch(env_id: str, scenario: str) -> None:
-    """A large batch (N >= 64, where a parallel kernel may be used) reproduces a small batch:
-    its first sub-envs equal those of the small vector env exactly."""
-    big, small = 70, 5
-    kwargs = {"scenario": scenario, "decimation": 5, "max_episode_steps": 60}
+def test_large_batch_matches_small_batch(env_id: str, options: dict) -> None:
+    """A large batch (more episodes than one chunk of the batch-first kernel, whose loops run on
+    the SIMD lanes) reproduces a small batch (a few episodes, one at a time): its first sub-envs
+    equal those of the small vector env exactly, with encoder noise and with state observations."""
+    big, small = tr._CHUNK + 70, 5
+    kwargs = {**options, "decimation": 5, "max_episode_steps": 60}
     actions = random_actions(big, 150, seed=3)
     big_records = vector_rollout(make_vec(env_id, big, **kwargs), 42, actions)
     small_records = vector_rollout(make_vec(env_id, small, **kwargs), 42, actions[:, :small])
-    for k, (b, s) in enumerate(zip(big_records, small_records)):
-        for field, (big_value, small_value) in enumerate(zip(b, s)):
+    second_chunk = [tr._CHUNK + j for j in range(small)]
+    second_chunk_records = vector_rollout(
+        make_vec(env_id, small, **kwargs), [42 + i for i in second_chunk], actions[:, second_chunk]
+    )
+    for k, (b, s, t) in enumerate(zip(big_records, small_records, second_chunk_records)):
+        for field, (big_value, small_value, tail_value) in enumerate(zip(b, s, t)):
             assert np.array_equal(big_value[:small], small_value), f"field {field} at step {k}"
+            assert np.array_equal(big_value[second_chunk], tail_value), f"field {field} at step {k}"
 
 
 def test_vector_env_is_deterministic_for_a_seed() -> None:
