@@ -5,8 +5,9 @@ revision (``git archive``) into a temporary directory as the package ``rip_gym_b
 both vector envs (``RIPTrack`` with the ``nominal`` scenario, N sub-envs, random actions, episodes
 ending and resetting at their steady rate) in this one process, checks that they produce the same
 steps bit for bit, and then times them in alternating short runs, so that the machine's drift
-hits both alike. It prints each run's time per env step and the median ratio (this tree / the
-baseline): below 1 is faster. One process and alternation make it far less noisy than comparing
+hits both alike. It prints each run's time per env step, the median ratio (this tree / the
+baseline; below 1 is faster) and the ratio of the two fastest runs (on a busy host, the runs least
+slowed by other work). One process and alternation make it far less noisy than comparing
 two runs of ``benchmarks/speed.py``.
 """
 
@@ -112,14 +113,21 @@ def main(argv: list[str] | None = None) -> int:
         same = same_steps(baseline_class, tree_class, args.num_envs)
         print(f"bit-equal steps: {same}")
         baseline, tree = warm_env(baseline_class, args.num_envs, 0), warm_env(tree_class, args.num_envs, 0)
-        ratios = []
+        ratios, befores, afters = [], [], []
         for _ in range(args.runs):
             before, after = ns_per_env_step(*baseline, args.seconds), ns_per_env_step(*tree, args.seconds)
             ratios.append(after / before)
+            befores.append(before)
+            afters.append(after)
             print(f"{args.baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {after / before:.3f}")
     print(
         f"median ratio (this tree / {args.baseline}) over {args.runs} alternating runs, N = {args.num_envs}: "
         f"{statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
+    )
+    # on a busy host the fastest run of each is the one least slowed by others
+    print(
+        f"fastest runs: {args.baseline} {min(befores):.1f} ns, this tree {min(afters):.1f} ns, ratio "
+        f"{min(afters) / min(befores):.3f}"
     )
     return 0 if same else 1
 

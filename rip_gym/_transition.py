@@ -335,7 +335,6 @@ def _finish_chunk(
     if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
         states, estimator, episode, commands = states[first:end], estimator[first:end], episode[first:end], commands[first:end]
         observations, out = observations[first:end], out[first:end]
-    # chosen here, not per episode: a load from one of two arrays keeps a loop off the SIMD lanes
     seen = states if state_seen else estimator  # observed angle and rates: columns 0, 2, 3 of either
     for k in range(m):
         i = k if every_episode else rows[k]
