@@ -72,7 +72,9 @@ SCENARIO = "nominal"
 # state; 24 for the RK4 sum; the encoders and filter 20, 2 divisions, 2 floors. The outputs
 # (``_finish_all``: reference, wraps, reward, observation): 2 sin/cos pairs, 2 divisions and 40
 # other operations.
-PHYSICS_OPERATIONS = {"arithmetic": 4 * (42 + 8) + 24 + 20, "sqrt": 4, "division": 4 * 2 + 2, "sincos": 4}
+RK4_OPERATIONS = {"arithmetic": 4 * (42 + 8) + 24, "sqrt": 4, "division": 4 * 2, "sincos": 4}
+ENCODER_OPERATIONS = {"arithmetic": 20, "sqrt": 0, "division": 2, "sincos": 0}
+PHYSICS_OPERATIONS = {kind: RK4_OPERATIONS[kind] + ENCODER_OPERATIONS[kind] for kind in RK4_OPERATIONS}
 OUTPUT_OPERATIONS = {"arithmetic": 40, "sqrt": 0, "division": 2, "sincos": 2}
 OPERATIONS = {kind: PHYSICS_OPERATIONS[kind] + OUTPUT_OPERATIONS[kind] for kind in PHYSICS_OPERATIONS}
 
@@ -216,15 +218,12 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
         "libm_limit_ns_per_step": limit + OPERATIONS["sincos"] * (libm_sincos - costs["sincos"]),
         "kernel_ns_per_step": split[str(num_envs)]["transition_ns"],
         "num_envs": num_envs,
-        "rk4": rk4_figures(costs),
+        "rk4": rk4_figures(time_of(RK4_OPERATIONS)),
     }
 
 
 # --- the RK4 loop: the latency of one iteration, not the throughput of its operations -------------
 
-
-# The RK4 step's own operations (``PHYSICS_OPERATIONS`` without the encoders and filter).
-RK4_OPERATIONS = {"arithmetic": 4 * (42 + 8) + 24, "sqrt": 4, "division": 4 * 2, "sincos": 4}
 # LLVM options for the study of the loop's instruction order (set in a subprocess of their own,
 # never in the library): keep the source order (no machine scheduler, the instruction selector's
 # "source" order) and let the vectorizer interleave two 4-episode groups per iteration.
@@ -315,14 +314,14 @@ def rk4_loop_rescheduled(inputs: dict[str, np.ndarray]) -> dict[str, Any]:
     return {"llvm_options": list(RESCHEDULING_LLVM_OPTIONS), **json.loads(result.stdout)}
 
 
-def rk4_figures(costs: dict[str, float]) -> dict[str, Any]:
-    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations at
-    ``costs`` [ns per operation], and the loop with its instructions in source order
-    (:func:`rk4_loop_rescheduled`)."""
+def rk4_figures(operations_limit_ns: float) -> dict[str, Any]:
+    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations
+    (``RK4_OPERATIONS``, as measured by :func:`arithmetic_limit`) and the loop with its
+    instructions in source order (:func:`rk4_loop_rescheduled`)."""
     inputs = rk4_inputs()
     return {
         **rk4_loop(inputs),
-        "operations_limit_ns": sum(count * costs[kind] for kind, count in RK4_OPERATIONS.items()),
+        "operations_limit_ns": operations_limit_ns,
         "rescheduled": rk4_loop_rescheduled(inputs),
     }
 
@@ -662,6 +661,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--llvm-option", action="append", default=[],
                         help="with --rk4-loop-only: set this LLVM option before compiling (repeatable)")
     args = parser.parse_args(argv)
+    if args.llvm_option and args.rk4_loop_only is None:
+        parser.error(f"--llvm-option is only for --rk4-loop-only; got --llvm-option {args.llvm_option} without it")
     if args.rk4_loop_only is not None:
         import llvmlite.binding as llvm
 
