@@ -359,12 +359,12 @@ def step_split(num_envs: int) -> dict[str, float]:
     observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
     out = np.empty((num_envs, tr.OUT_SIZE))
     arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
-                 raw._noise, raw._disturbances, raw._param_array, raw._coefficients, raw._cfg, observations, out)
-    states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg = arguments[:9]
+                 raw._noise, raw._disturbances, raw._coefficients, raw._cfg, observations, out)
+    states, estimator, episode, commands, noise, disturbances, coefficients, cfg = arguments[:8]
     parts = {
         "transition_ns": lambda: tr.step_batch(*arguments),
         "physics_ns": lambda: tr._advance(
-            states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out
+            states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out
         ),
         "outputs_ns": lambda: tr._finish_all(states, estimator, episode, commands, cfg, observations, out, ()),
     }

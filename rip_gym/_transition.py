@@ -39,6 +39,14 @@ OUT_SIZE = 16
 # Columns of the per-episode bookkeeping: control steps taken, tracking start time t0 (NaN before).
 EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
+# Rows of the per-episode table (TABLE_SIZE, N) the transition reads (coefficient_table): the 12
+# model coefficients (rip_gym.dynamics._coefficients), then the amplifier's and the encoders' values,
+# one contiguous row each, so that a loop over episodes reads them on the SIMD lanes (a row of the
+# packed parameters is 136 bytes apart from the next).
+TABLE_MODEL = 12
+TABLE_VOLTAGE_LIMIT, TABLE_DEADBAND, TABLE_ENCODER_COUNTS = 12, 13, 14
+TABLE_SIZE = 15
+
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
 _FEW = 8  # batches up to this size go one episode at a time (columns would cost more than they save)
@@ -128,7 +136,6 @@ def _advance_chunk(
     commands: np.ndarray,
     noise: np.ndarray,
     disturbances: np.ndarray,
-    params: np.ndarray,
     coefficients: np.ndarray,
     cfg: np.ndarray,
     out: np.ndarray,
@@ -157,7 +164,9 @@ def _advance_chunk(
     control_dt = physics_dt * decimation
     end = first + m
     states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
-    episode, params, out = episode[first:end], params[first:end], out[first:end]
+    episode, out = episode[first:end], out[first:end]
+    voltage_limits, deadbands = coefficients[TABLE_VOLTAGE_LIMIT, first:end], coefficients[TABLE_DEADBAND, first:end]
+    encoder_counts = coefficients[TABLE_ENCODER_COUNTS, first:end]
     coefficient_rows = (
         coefficients[0, first:end], coefficients[1, first:end], coefficients[2, first:end],
         coefficients[3, first:end], coefficients[4, first:end], coefficients[5, first:end],
@@ -168,8 +177,8 @@ def _advance_chunk(
         th[k], al[k], om[k], be[k] = states[k, 0], states[k, 1], states[k, 2], states[k, 3]
         theta_measured[k], alpha_measured[k] = estimator[k, 0], estimator[k, 1]
         omega_estimate[k], beta_estimate[k] = estimator[k, 2], estimator[k, 3]
-        volts[k] = _amplifier(commands[k, 0], params[k, _VMAX], params[k, _DB])
-        counts_per_radian[k] = params[k, _COUNTS] / (2.0 * math.pi) if quantize else 0.0
+        volts[k] = _amplifier(commands[k, 0], voltage_limits[k], deadbands[k])
+        counts_per_radian[k] = encoder_counts[k] / (2.0 * math.pi) if quantize else 0.0
         arm_torque[k] = pendulum_torque[k] = 0.0
     for j in range(decimation):
         if disturbances.shape[1]:
@@ -216,7 +225,6 @@ def _advance(
     commands: np.ndarray,
     noise: np.ndarray,
     disturbances: np.ndarray,
-    params: np.ndarray,
     coefficients: np.ndarray,
     cfg: np.ndarray,
     out: np.ndarray,
@@ -235,7 +243,7 @@ def _advance(
         block = np.empty((12, n))
         columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
                    block[8], block[9], block[10], block[11])
-        _advance_chunk(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
+        _advance_chunk(states, estimator, episode, commands, noise, disturbances, coefficients, cfg,
                        out, 0, n, columns)
         return
     size = min(n, _CHUNK)
@@ -243,24 +251,28 @@ def _advance(
                np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
                np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
-        _advance_chunk(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg,
+        _advance_chunk(states, estimator, episode, commands, noise, disturbances, coefficients, cfg,
                        out, first, min(_CHUNK, n - first), columns)
 
 
 @_jit
 def fill_coefficients(params: np.ndarray, indices: np.ndarray, coefficients: np.ndarray) -> None:
-    """Write the model coefficients (``rip_gym.dynamics._coefficients``) of the rows ``indices``
-    of ``params`` into the columns of ``coefficients`` (12, N): the table :func:`step_batch` reads,
-    filled when an episode's parameters are drawn."""
+    """Write the table :func:`step_batch` reads of the rows ``indices`` of ``params`` into the
+    columns of ``coefficients`` (TABLE_SIZE, N): the model coefficients
+    (``rip_gym.dynamics._coefficients``), the voltage limit [V], the dead-band [V] and the encoder
+    counts per revolution; filled when an episode's parameters are drawn."""
     for i in indices:
         c = _coefficients(params, i)
-        for k in range(12):
+        for k in range(TABLE_MODEL):
             coefficients[k, i] = c[k]
+        coefficients[TABLE_VOLTAGE_LIMIT, i] = params[i, _VMAX]
+        coefficients[TABLE_DEADBAND, i] = params[i, _DB]
+        coefficients[TABLE_ENCODER_COUNTS, i] = params[i, _COUNTS]
 
 
 def coefficient_table(params: np.ndarray) -> np.ndarray:
-    """The coefficients (12, N) of every row of ``params`` (see :func:`fill_coefficients`)."""
-    coefficients = np.empty((12, params.shape[0]))
+    """The table (TABLE_SIZE, N) of every row of ``params`` (see :func:`fill_coefficients`)."""
+    coefficients = np.empty((TABLE_SIZE, params.shape[0]))
     fill_coefficients(params, np.arange(params.shape[0]), coefficients)
     return coefficients
 
@@ -491,7 +503,6 @@ def step_batch(
     commands: np.ndarray,
     noise: np.ndarray,
     disturbances: np.ndarray,
-    params: np.ndarray,
     coefficients: np.ndarray,
     cfg: np.ndarray,
     observations: np.ndarray,
@@ -508,8 +519,8 @@ def step_batch(
     noise : (N, decimation, 2) standard normals for the encoder noise of each physics step.
     disturbances : (N, M, 4) impulses [start s, torque N m, duration s, joint index]; each
         physics step gets the pulse's torque averaged over the step (exact angular impulse).
-    params : (N, P) packed plant parameters.
-    coefficients : (12, N) the model coefficients of ``params`` (:func:`coefficient_table`).
+    coefficients : (TABLE_SIZE, N) the plant table of each episode (:func:`coefficient_table` of
+        its packed parameters).
     cfg : (CFG_SIZE,) configuration.
     observations : (N, 8) float32, written.
     out : (N, OUT_SIZE) float64, written.
@@ -517,7 +528,7 @@ def step_batch(
     A step whose state turns non-finite is not committed: the episode keeps its previous state
     and reports ``physics_error`` (and terminates).
     """
-    _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
+    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out)
     _finish_all(states, estimator, episode, commands, cfg, observations, out, ())
 
 
@@ -577,9 +588,10 @@ def restart_batch(
 
 
 @_jit
-def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarray) -> bool:
+def prepare_commands(actions: np.ndarray, voltage_limits: np.ndarray, commands: np.ndarray) -> bool:
     """Commands of a batch of normalized actions ``(N, 1)``: ``commands[:, 1]`` the action clipped
-    to [-1, 1], ``commands[:, 0]`` that times the voltage limit [V]. False (and ``commands``
+    to [-1, 1], ``commands[:, 0]`` that times the episode's voltage limit [V] (``voltage_limits``
+    (N,), the row ``TABLE_VOLTAGE_LIMIT`` of :func:`coefficient_table`). False (and ``commands``
     unspecified) if an action is not finite."""
     finite = True
     for i in range(actions.shape[0]):
@@ -587,7 +599,7 @@ def prepare_commands(actions: np.ndarray, params: np.ndarray, commands: np.ndarr
         finite &= math.isfinite(value)
         clipped = min(max(value, -1.0), 1.0)
         commands[i, 1] = clipped
-        commands[i, 0] = clipped * params[i, _VMAX]
+        commands[i, 0] = clipped * voltage_limits[i]
     return finite
 
 
@@ -661,11 +673,11 @@ def step_and_restart(
     :func:`restart_batch` does (``starts``, ``first_noise``, ``tracking_start_value``), with reward
     0, not terminated, not truncated. Returns how many episodes are still swinging up (tracking
     start NaN)."""
-    if prepare and not prepare_commands(actions, params, commands):
+    if prepare and not prepare_commands(actions, coefficients[TABLE_VOLTAGE_LIMIT], commands):
         return -1
     if draw_starts:
         pcg64_start_states(next_double, generator_states, resetting, start_low, start_span, starts)
-    _advance(states, estimator, episode, commands, noise, disturbances, params, coefficients, cfg, out)
+    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out)
     _finish_all(
         states, estimator, episode, commands, cfg, observations, out,
         (max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,

@@ -414,7 +414,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         out = np.empty((1, tr.OUT_SIZE))
         tr.step_batch(
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._param_array, self._coefficients, self._cfg, observations, out,
+            self._coefficients, self._cfg, observations, out,
         )
         row = out[0]
         self._last_out = row

@@ -200,7 +200,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             starts = np.empty((resetting.size, 4)) if resetting.size else self._no_starts
             first_noise = self._no_first_noise
         else:
-            if not tr.prepare_commands(actions, self._param_array, commands):
+            if not tr.prepare_commands(actions, self._coefficients[tr.TABLE_VOLTAGE_LIMIT], commands):
                 validate_action(actions, (n, 1))  # raises: an action is not finite
             if self._delay:
                 commanded = commands[:, 0].copy()

@@ -43,7 +43,7 @@ def _run_filter(start_state: np.ndarray, estimator: np.ndarray, volts: float, st
     out = np.empty((1, tr.OUT_SIZE))
     rates = []
     for _ in range(steps):
-        tr.step_batch(states, memory, episode, commands, noise, disturbances, params,
+        tr.step_batch(states, memory, episode, commands, noise, disturbances,
                       tr.coefficient_table(params), cfg, observations, out)
         rates.append(memory[0, 2])
     return np.array(rates)
