@@ -290,7 +290,7 @@ def rk4_loop(inputs: dict[str, np.ndarray], steps: int = 200) -> dict[str, float
     _rk4_columns(states.copy(), volts, coefficients, h, 1)
     columns = _best_seconds_per_call(lambda: _rk4_columns(states.copy(), volts, coefficients, h, steps), 20)
     copies = _best_seconds_per_call(lambda: _rk4_columns(states.copy(), volts, coefficients, h, 0), 20)
-    c = tuple(float(value) for value in coefficients[:, 0])
+    c = tuple(float(value) for value in coefficients[: tr.TABLE_MODEL, 0])  # the model rows
     chain_steps = 100 * steps
     _rk4_chain(*states[0], volts[0], c, h, 1)
     chain = _best_seconds_per_call(lambda: _rk4_chain(*states[0], volts[0], c, h, chain_steps), 3)
