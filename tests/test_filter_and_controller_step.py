@@ -124,3 +124,22 @@ def test_one_controller_step_by_hand(policy_class: type[LQRPolicy]) -> None:
         assert new_memory[0, 4] == pytest.approx(a * d_f + (1 - a) * d_hat, rel=1e-10)
     else:
         assert new_memory[0, 4] == 0.0
+
+
+def test_transition_table_holds_each_plants_coefficients_and_amplifier_and_encoder_values() -> None:
+    """Column i of ``coefficient_table`` is row i's model coefficients, then its voltage limit,
+    dead-band and encoder counts, for plants that differ in every one of them."""
+    from rip_gym.dynamics import _coefficients
+
+    default = rip_gym.QubeServo2Params()
+    plants = [default, default.replace(voltage_limit=5.0, motor_deadband=0.3, encoder_counts=512,
+                                       pendulum_mass=0.03)]
+    params = params_to_array(plants)
+    table = tr.coefficient_table(params)
+    assert table.shape == (tr.TABLE_SIZE, 2)
+    for i, plant in enumerate(plants):
+        assert table[: tr.TABLE_MODEL, i].tolist() == list(_coefficients.py_func(params, i))
+        assert table[tr.TABLE_VOLTAGE_LIMIT, i] == plant.voltage_limit
+        assert table[tr.TABLE_DEADBAND, i] == plant.motor_deadband
+        assert table[tr.TABLE_ENCODER_COUNTS, i] == plant.encoder_counts
+    assert table[:, 0].tolist() != table[:, 1].tolist()
