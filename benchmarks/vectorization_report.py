@@ -46,8 +46,8 @@ def compile_with_remarks() -> None:
     advance = numba.njit(debug=True, error_model="numpy")(tr._advance.py_func)
     finish_all = numba.njit(debug=True, error_model="numpy")(tr._finish_all.py_func)
     print("=== _advance", file=sys.stderr, flush=True)
-    advance(states, estimator, episode, commands, np.zeros((n, 1, 2)), np.zeros((n, 0, 4)), np.ones((tr.TABLE_SIZE, n)), cfg,
-            out)
+    advance(states, estimator, episode, commands, np.zeros((n, 1, 2)), np.zeros((n, 0, 4)),
+            np.ones((tr.TABLE_SIZE, n)), cfg, out)
     print("=== _finish_all", file=sys.stderr, flush=True)
     finish_all(states, estimator, episode, commands, cfg, observations, out, ends)
 

@@ -165,7 +165,8 @@ def _advance_chunk(
     end = first + m
     states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
     episode, out = episode[first:end], out[first:end]
-    voltage_limits, deadbands = coefficients[TABLE_VOLTAGE_LIMIT, first:end], coefficients[TABLE_DEADBAND, first:end]
+    voltage_limits = coefficients[TABLE_VOLTAGE_LIMIT, first:end]
+    deadbands = coefficients[TABLE_DEADBAND, first:end]
     encoder_counts = coefficients[TABLE_ENCODER_COUNTS, first:end]
     coefficient_rows = (
         coefficients[0, first:end], coefficients[1, first:end], coefficients[2, first:end],
@@ -354,7 +355,8 @@ def _finish_chunk(
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
         alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
     # Three loops, not one: an iteration that chains the catch, the phase and its sine and cosine
-    # waits on that whole chain before the next can start (see docs/benchmarks.md, the RK4 loop).
+    # waits on that whole chain before the next can start (benchmarks/speed.py's section on the RK4
+    # loop shows the same for the physics).
     for k in range(m):
         time, start = _tracking_start(steps[k], t0[k], alpha_measured[k], control_dt, catch_angle)
         t0[k] = start

@@ -8,7 +8,6 @@ import importlib.util
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from rip_gym import _transition as tr
@@ -45,4 +44,3 @@ def test_rk4_loop_and_step_split_run_on_a_few_envs(speed) -> None:  # type: igno
     assert all(math.isfinite(value) and value > 0.0 for value in figures), (rk4, split)
     assert rk4["lanes"] in (2, 4, 8)
     assert set(split) == {"step_ns", "compiled_call_ns", "transition_ns", "physics_ns", "outputs_ns"}
-    assert np.isfinite(list(split.values())).all()
