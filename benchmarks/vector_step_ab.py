@@ -8,12 +8,14 @@ steps bit for bit, and then times them in alternating short runs, so that the ma
 hits both alike. It prints each run's time per env step, the median ratio (this tree / the
 baseline; below 1 is faster) and the ratio of the two fastest runs (on a busy host, the runs least
 slowed by other work). One process and alternation make it far less noisy than comparing
-two runs of ``benchmarks/speed.py``.
+two runs of ``benchmarks/speed.py``. With ``--single`` it does the same for the single env
+(``RIPTrackEnv``, unwrapped; ``gym.make``'s wrappers are the same code in both): its time per step.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import re
 import statistics
@@ -50,15 +52,44 @@ def export_baseline(revision: str, directory: Path) -> None:
         source.write_text(text)
 
 
+def make(vector_class: Any, num_envs: int) -> Any:
+    """A ``vector_class`` env of ``num_envs`` sub-envs (``nominal``, episodes of up to 20 s; the
+    single env's end only when they terminate, as it has no time limit without ``gym.make``)."""
+    if isinstance(vector_class, functools.partial):  # SingleAsBatch
+        return vector_class(scenario="nominal")
+    return vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+
+
 def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.ndarray]]:
     """A vector env after 1,000 steps of random actions, and its 64 actions."""
-    env = vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    env = make(vector_class, num_envs)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = [rng.uniform(-1.0, 1.0, (num_envs, 1)).astype(np.float32) for _ in range(64)]
     for k in range(1000):
         env.step(actions[k % len(actions)])
     return env, actions
+
+
+class SingleAsBatch:
+    """The single env with the vector env's calls: actions (1, 1), ``num_envs`` 1, and a new
+    episode (seed-free reset) after one ends, so that episodes end and reset at their steady rate;
+    ``step`` returns the vector env's tuple, a batch of one."""
+
+    num_envs = 1
+
+    def __init__(self, env_class: Any, **options: Any) -> None:
+        self.env = env_class(**options)
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        observation, info = self.env.reset(seed=seed)
+        return observation[None], info
+
+    def step(self, action: np.ndarray) -> tuple[Any, ...]:
+        observation, reward, terminated, truncated, info = self.env.step(action[0])
+        if terminated or truncated:
+            self.env.reset()
+        return observation[None], np.array([reward]), np.array([terminated]), np.array([truncated]), info
 
 
 def bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
@@ -69,8 +100,7 @@ def bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
 
 def same_steps(baseline_class: Any, tree_class: Any, num_envs: int, steps: int = 300) -> bool:
     """Whether both envs, reset alike, give bit-equal observations, rewards, flags and states."""
-    baseline = baseline_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
-    tree = tree_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    baseline, tree = make(baseline_class, num_envs), make(tree_class, num_envs)
     same = bit_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
     rng = np.random.default_rng(1)
     for _ in range(steps):
@@ -97,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-envs", type=int, default=1024, help="sub-envs N")
     parser.add_argument("--runs", type=int, default=8, help="alternating runs of each")
     parser.add_argument("--seconds", type=float, default=0.5, help="duration of one run [s]")
+    parser.add_argument("--single", action="store_true", help="the single env instead (N = 1)")
     args = parser.parse_args(argv)
     if args.num_envs < 1 or args.runs < 1 or args.seconds <= 0:
         parser.error(
@@ -110,6 +141,12 @@ def main(argv: list[str] | None = None) -> int:
         # this tree first: it registers the env ids, which the baseline's import then leaves alone
         tree_class = importlib.import_module("rip_gym.vector").RIPTrackVectorEnv
         baseline_class = importlib.import_module(f"{BASELINE_PACKAGE}.vector").RIPTrackVectorEnv
+        if args.single:
+            args.num_envs = 1
+            tree_class = functools.partial(SingleAsBatch, importlib.import_module("rip_gym.env").RIPTrackEnv)
+            baseline_class = functools.partial(
+                SingleAsBatch, importlib.import_module(f"{BASELINE_PACKAGE}.env").RIPTrackEnv
+            )
         same = same_steps(baseline_class, tree_class, args.num_envs)
         print(f"bit-equal steps: {same}")
         baseline, tree = warm_env(baseline_class, args.num_envs, 0), warm_env(tree_class, args.num_envs, 0)

@@ -4,8 +4,10 @@ One call advances N independent episodes by one control period: amplifier, zero-
 integration over ``decimation`` physics steps (each with ``substeps`` RK4 steps), disturbance
 torques, encoder sampling with noise and quantization and the velocity filter at every physics
 step, then the reference, tracking error, reward, termination and observation. The single env
-calls it with N = 1: both envs run the same chunk functions (only where their scratch columns
-live differs), and a sub-env of the vector env reproduces the single env step for step (tests).
+calls it with N = 1. A batch of a few episodes goes one episode at a time in scalar code, a larger
+one in chunks whose loops run on the SIMD lanes; both call the same scalar helpers in the same
+order, so a sub-env of the vector env reproduces the single env step for step and a large batch a
+small one (tests).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ TABLE_SIZE = 15
 
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
-_FEW = 8  # batches up to this size go one episode at a time (columns would cost more than they save)
+_FEW = 8  # batches up to this size go one episode at a time (the chunk loops would cost more)
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 _inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -129,6 +131,22 @@ def _all_finite(a: float, b: float, c: float, d: float, e: float, f: float) -> b
 
 
 @_inline
+def _physics_config(cfg: np.ndarray) -> tuple[float, int, int, float, float, float, bool, bool, float, float]:
+    """(physics_dt, substeps, decimation, velocity pole, filter rate gain, noise std, noisy, quantize,
+    RK4 step h, control_dt) of the config vector."""
+    physics_dt = cfg[CFG_PHYSICS_DT]
+    substeps = int(cfg[CFG_SUBSTEPS])
+    decimation = int(cfg[CFG_DECIMATION])
+    pole = cfg[CFG_VELOCITY_POLE]
+    sigma = cfg[CFG_NOISE_STD]
+    return (
+        physics_dt, substeps, decimation, pole, (1.0 - pole) / physics_dt, sigma,
+        sigma != 0.0,  # else the noise is not read
+        cfg[CFG_QUANTIZE] > 0.0, physics_dt / substeps, physics_dt * decimation,
+    )
+
+
+@_inline
 def _advance_chunk(
     states: np.ndarray,
     estimator: np.ndarray,
@@ -152,16 +170,7 @@ def _advance_chunk(
     """
     th, al, om, be, theta_measured, alpha_measured, omega_estimate, beta_estimate = columns[:8]
     volts, counts_per_radian, arm_torque, pendulum_torque = columns[8:]
-    physics_dt = cfg[CFG_PHYSICS_DT]
-    substeps = int(cfg[CFG_SUBSTEPS])
-    decimation = int(cfg[CFG_DECIMATION])
-    pole = cfg[CFG_VELOCITY_POLE]
-    rate_gain = (1.0 - pole) / physics_dt
-    sigma = cfg[CFG_NOISE_STD]
-    noisy = sigma != 0.0  # else the noise is not read
-    quantize = cfg[CFG_QUANTIZE] > 0.0
-    h = physics_dt / substeps
-    control_dt = physics_dt * decimation
+    physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = _physics_config(cfg)
     end = first + m
     states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
     episode, out = episode[first:end], out[first:end]
@@ -235,17 +244,51 @@ def _advance(
     Batch-first on purpose: a chunk of episodes at a time, each loop over the chunk reads and
     writes contiguous per-episode columns and calls only scalar helpers, so that the compiler
     runs it on SIMD lanes (see ``rip_gym.dynamics._sincos``). The columns are fresh arrays, which
-    the compiler knows do not overlap; a batch of a few episodes (the single env) takes them from
-    one allocation instead. Writes the new state and estimator, the terminal voltage to
-    ``out[:, OUT_VOLTAGE]`` and the physics-error flag to ``out[:, OUT_PHYSICS_ERROR]``.
+    the compiler knows do not overlap. A batch of a few episodes (the single env) goes one episode
+    at a time instead, in scalars, with the same helpers in the same order (so the same results bit
+    for bit, tests): for it the chunk loops' fixed cost (views, vector-loop set-up, about 0.5 us a
+    call) is several times the arithmetic. The scalar loop indexes the arrays itself: inlined
+    helpers that take arrays cost reference counting on every call. Writes the new state and
+    estimator, the terminal voltage to ``out[:, OUT_VOLTAGE]`` and the physics-error flag to
+    ``out[:, OUT_PHYSICS_ERROR]``.
     """
     n = states.shape[0]
     if n <= _FEW:
-        block = np.empty((12, n))
-        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
-                   block[8], block[9], block[10], block[11])
-        _advance_chunk(states, estimator, episode, commands, noise, disturbances, coefficients, cfg,
-                       out, 0, n, columns)
+        physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = _physics_config(cfg)
+        for i in range(n):
+            th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+            theta_measured, alpha_measured = estimator[i, 0], estimator[i, 1]
+            omega_estimate, beta_estimate = estimator[i, 2], estimator[i, 3]
+            volts = _amplifier(commands[i, 0], coefficients[TABLE_VOLTAGE_LIMIT, i], coefficients[TABLE_DEADBAND, i])
+            counts_per_radian = coefficients[TABLE_ENCODER_COUNTS, i] / (2.0 * math.pi) if quantize else 0.0
+            c = (
+                coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i], coefficients[4, i],
+                coefficients[5, i], coefficients[6, i], coefficients[7, i], coefficients[8, i], coefficients[9, i],
+                coefficients[10, i], coefficients[11, i],
+            )
+            arm_torque = pendulum_torque = 0.0
+            for j in range(decimation):
+                if disturbances.shape[1]:
+                    arm_torque, pendulum_torque = _pulse_torques(
+                        disturbances, i, episode[i, EPISODE_STEPS] * control_dt + j * physics_dt, physics_dt
+                    )
+                for _ in range(substeps):
+                    th, al, om, be = _rk4(th, al, om, be, volts, arm_torque, pendulum_torque, h, c)
+                seen_theta, seen_alpha = th, al
+                if noisy:
+                    seen_theta, seen_alpha = th + sigma * noise[i, j, 0], al + sigma * noise[i, j, 1]
+                theta_measured, alpha_measured, omega_estimate, beta_estimate = _filtered(
+                    _encoder(seen_theta, counts_per_radian), _encoder(seen_alpha, counts_per_radian), theta_measured,
+                    alpha_measured, omega_estimate, beta_estimate, pole, rate_gain,
+                )
+            finite = _all_finite(th, al, om, be, omega_estimate, beta_estimate)
+            if finite:  # else keep the last finite state and estimate
+                states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th, al, om, be
+                estimator[i, 0], estimator[i, 1] = theta_measured, alpha_measured
+                estimator[i, 2], estimator[i, 3] = omega_estimate, beta_estimate
+            out[i, OUT_VOLTAGE] = volts
+            out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+            episode[i, EPISODE_STEPS] += 1.0
         return
     size = min(n, _CHUNK)
     columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
@@ -319,6 +362,41 @@ def _outputs(
 
 
 @_inline
+def _output_config(cfg: np.ndarray) -> tuple[float, float, float, float, float, float, float, bool]:
+    """(control_dt, catch angle, reference frequency, amplitude, voltage penalty, fall angle, arm
+    limit, state observed) of the config vector."""
+    return (
+        cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION], cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE],
+        cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT], cfg[CFG_STATE_OBSERVATION] > 0.0,
+    )
+
+
+@_inline
+def _store_outputs(
+    i: int, states: np.ndarray, estimator: np.ndarray, seen: np.ndarray, episode: np.ndarray,
+    observations: np.ndarray, out: np.ndarray, t0: float, theta_d: float, omega_d: float, accel_d: float,
+    error_theta: float, error_alpha: float, reward: float, terminated: float, sin_seen: float, cos_seen: float,
+) -> None:
+    """Episode ``i``'s tracking start, its row of ``out`` (but the voltage and physics-error columns)
+    and its observation (``seen``: the states or the estimator, whose columns 0, 2, 3 are the
+    observed angle and rates)."""
+    episode[i, EPISODE_TRACKING_START] = t0
+    out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+    out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+    out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
+    out[i, 10], out[i, 11] = error_theta, error_alpha
+    out[i, OUT_REWARD] = reward
+    out[i, OUT_TERMINATED] = terminated
+    out[i, OUT_TRACKING_START] = t0
+    observations[i, 0] = seen[i, 0]
+    observations[i, 1] = sin_seen
+    observations[i, 2] = cos_seen
+    observations[i, 3] = seen[i, 2]
+    observations[i, 4] = seen[i, 3]
+    observations[i, 5], observations[i, 6], observations[i, 7] = theta_d, omega_d, accel_d
+
+
+@_inline
 def _finish_chunk(
     indices: np.ndarray,
     states: np.ndarray,
@@ -339,10 +417,9 @@ def _finish_chunk(
     th, al, steps, t0, alpha_measured, action, failed = columns[:7]
     sin_phase, cos_phase, sin_seen, cos_seen = columns[7:11]
     theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated, phase = columns[11:]
-    control_dt = cfg[CFG_PHYSICS_DT] * cfg[CFG_DECIMATION]
-    catch_angle, frequency, amplitude = cfg[CFG_CATCH_ANGLE], cfg[CFG_FREQUENCY], cfg[CFG_AMPLITUDE]
-    voltage_penalty, fall_angle, arm_limit = cfg[CFG_VOLTAGE_PENALTY], cfg[CFG_FALL_ANGLE], cfg[CFG_ARM_LIMIT]
-    state_seen = cfg[CFG_STATE_OBSERVATION] > 0.0
+    control_dt, catch_angle, frequency, amplitude, voltage_penalty, fall_angle, arm_limit, state_seen = (
+        _output_config(cfg)
+    )
     end = first + m
     rows = indices[first:end]
     if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
@@ -371,21 +448,11 @@ def _finish_chunk(
             voltage_penalty, fall_angle, arm_limit,
         )
     for k in range(m):
-        i = k if every_episode else rows[k]
-        episode[i, EPISODE_TRACKING_START] = t0[k]
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
-        out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
-        out[i, 7], out[i, 8], out[i, 9] = theta_d[k], omega_d[k], accel_d[k]
-        out[i, 10], out[i, 11] = error_theta[k], error_alpha[k]
-        out[i, OUT_REWARD] = reward[k]
-        out[i, OUT_TERMINATED] = terminated[k]
-        out[i, OUT_TRACKING_START] = t0[k]
-        observations[i, 0] = seen[i, 0]
-        observations[i, 1] = sin_seen[k]
-        observations[i, 2] = cos_seen[k]
-        observations[i, 3] = seen[i, 2]
-        observations[i, 4] = seen[i, 3]
-        observations[i, 5], observations[i, 6], observations[i, 7] = theta_d[k], omega_d[k], accel_d[k]
+        _store_outputs(
+            k if every_episode else rows[k], states, estimator, seen, episode, observations, out, t0[k], theta_d[k],
+            omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], sin_seen[k],
+            cos_seen[k],
+        )
 
 
 def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
@@ -427,6 +494,37 @@ def _write_ends_compiled(ends: tuple, columns: tuple, first: int, m: int):  # ty
     return _write_ends
 
 
+def _write_end(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float) -> None:
+    """:func:`_write_ends` of the ``k``-th episode alone, from its values (a batch of a few
+    episodes, :func:`_finish_episodes`)."""
+    if len(ends) == 0:
+        return
+    (
+        max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
+        physics_error,
+    ) = ends
+    rewards[k] = reward
+    terminated[k], truncated[k] = ended > 0.0, steps >= max_episode_steps
+    needs_reset[k] = terminated[k] | truncated[k]
+    tracking_start[k] = t0
+    time[k] = steps * control_dt
+    physics_error[k] = failed > 0.0
+
+
+def _no_end(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float) -> None:
+    """:func:`_write_end` of ``ends = ()``."""
+
+
+# Not inline="always": inlined, numba 0.68 drops the stores to the arrays unpacked from ``ends``
+# (a loop around them, as in _write_ends, keeps them; tests/test_vector.py fails without this).
+@overload(_write_end, jit_options={"cache": True, "nogil": True, "error_model": "numpy"})
+def _write_end_compiled(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float,  # type: ignore[no-untyped-def]
+                        ended: float):
+    if not ends.count:
+        return _no_end
+    return _write_end
+
+
 @_inline
 def _finish_episodes(
     indices: np.ndarray,
@@ -445,14 +543,29 @@ def _finish_episodes(
     ``episode``, ``out`` and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`);
     ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
     n = indices.shape[0]
-    if n <= _FEW:
-        block = np.empty((19, n))
-        columns = (block[0], block[1], block[2], block[3], block[4], block[5], block[6], block[7],
-                   block[8], block[9], block[10], block[11], block[12], block[13], block[14], block[15],
-                   block[16], block[17], block[18])
-        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, 0, n, columns,
-                      every_episode)
-        _write_ends(ends, columns, 0, n)
+    if n <= _FEW:  # one episode at a time, in scalars, as in _advance
+        control_dt, catch_angle, frequency, amplitude, voltage_penalty, fall_angle, arm_limit, state_seen = (
+            _output_config(cfg)
+        )
+        seen = states if state_seen else estimator
+        for k in range(n):
+            i = k if every_episode else indices[k]
+            th, al = states[i, 0], states[i, 1]
+            steps, alpha_measured, failed = episode[i, EPISODE_STEPS], estimator[i, 1], out[i, OUT_PHYSICS_ERROR]
+            time, t0 = _tracking_start(
+                steps, episode[i, EPISODE_TRACKING_START], alpha_measured, control_dt, catch_angle
+            )
+            sin_phase, cos_phase = _sincos(frequency * (time - t0) if not math.isnan(t0) else 0.0)
+            sin_seen, cos_seen = _sincos(al if state_seen else alpha_measured)
+            theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = _outputs(
+                th, al, t0, commands[i, 1], failed, sin_phase, cos_phase, amplitude, frequency, voltage_penalty,
+                fall_angle, arm_limit,
+            )
+            _store_outputs(
+                i, states, estimator, seen, episode, observations, out, t0, theta_d, omega_d, accel_d, error_theta,
+                error_alpha, reward, terminated, sin_seen, cos_seen,
+            )
+            _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
     size = min(n, _CHUNK)
     columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),

@@ -22,6 +22,7 @@ from gymnasium.vector import AutoresetMode
 import rip_gym
 from rip_gym import _transition as tr
 from rip_gym.params import PARAM_NAMES
+from rip_gym.scenarios import Impulse
 from rip_gym.vector import RIPSwingUpVectorEnv, RIPTrackVectorEnv
 
 INFO_KEYS = {
@@ -150,16 +151,27 @@ def test_sub_envs_equal_single_envs_with_state_observation_and_decimation() -> N
     assert endings >= 3
 
 
+# stress with impulses on both joints early enough to hit the short episodes below
+EARLY_IMPULSES = rip_gym.SCENARIOS["stress"].replace(
+    name="stress_early_impulses",
+    disturbances=(
+        Impulse(time=0.01, torque=0.02, time_jitter=0.005),
+        Impulse(time=0.05, torque=-0.01, duration=0.004, joint="arm"),
+    ),
+)
+
+
 @pytest.mark.parametrize(
     "options",
     [{"scenario": "nominal"}, {"scenario": "stress"}, {"scenario": "noisy"},
-     {"scenario": "nominal", "observation": "state"}],
+     {"scenario": "nominal", "observation": "state"}, {"scenario": EARLY_IMPULSES, "substeps": 2}],
 )
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_large_batch_matches_small_batch(env_id: str, options: dict) -> None:
     """A large batch (more episodes than one chunk of the batch-first kernel, whose loops run on
-    the SIMD lanes) reproduces a small batch (a few episodes, one at a time): its first sub-envs
-    equal those of the small vector env exactly, with encoder noise and with state observations."""
+    the SIMD lanes) reproduces a small batch (a few episodes, one at a time, in scalar code of its
+    own): its first sub-envs equal those of the small vector env exactly, with encoder noise,
+    impulses, RK4 substeps and state observations."""
     big, small = tr._CHUNK + 70, 5
     kwargs = {**options, "decimation": 5, "max_episode_steps": 60}
     actions = random_actions(big, 150, seed=3)
