@@ -170,7 +170,9 @@ def _advance_chunk(
     """
     th, al, om, be, theta_measured, alpha_measured, omega_estimate, beta_estimate = columns[:8]
     volts, counts_per_radian, arm_torque, pendulum_torque = columns[8:]
-    physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = _physics_config(cfg)
+    physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = (
+        _physics_config(cfg)
+    )
     end = first + m
     states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
     episode, out = episode[first:end], out[first:end]
@@ -254,17 +256,21 @@ def _advance(
     """
     n = states.shape[0]
     if n <= _FEW:
-        physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = _physics_config(cfg)
+        physics_dt, substeps, decimation, pole, rate_gain, sigma, noisy, quantize, h, control_dt = (
+            _physics_config(cfg)
+        )
         for i in range(n):
             th, al, om, be = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
             theta_measured, alpha_measured = estimator[i, 0], estimator[i, 1]
             omega_estimate, beta_estimate = estimator[i, 2], estimator[i, 3]
-            volts = _amplifier(commands[i, 0], coefficients[TABLE_VOLTAGE_LIMIT, i], coefficients[TABLE_DEADBAND, i])
+            volts = _amplifier(
+                commands[i, 0], coefficients[TABLE_VOLTAGE_LIMIT, i], coefficients[TABLE_DEADBAND, i]
+            )
             counts_per_radian = coefficients[TABLE_ENCODER_COUNTS, i] / (2.0 * math.pi) if quantize else 0.0
             c = (
-                coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i], coefficients[4, i],
-                coefficients[5, i], coefficients[6, i], coefficients[7, i], coefficients[8, i], coefficients[9, i],
-                coefficients[10, i], coefficients[11, i],
+                coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
+                coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
+                coefficients[8, i], coefficients[9, i], coefficients[10, i], coefficients[11, i],
             )
             arm_torque = pendulum_torque = 0.0
             for j in range(decimation):
@@ -278,8 +284,8 @@ def _advance(
                 if noisy:
                     seen_theta, seen_alpha = th + sigma * noise[i, j, 0], al + sigma * noise[i, j, 1]
                 theta_measured, alpha_measured, omega_estimate, beta_estimate = _filtered(
-                    _encoder(seen_theta, counts_per_radian), _encoder(seen_alpha, counts_per_radian), theta_measured,
-                    alpha_measured, omega_estimate, beta_estimate, pole, rate_gain,
+                    _encoder(seen_theta, counts_per_radian), _encoder(seen_alpha, counts_per_radian),
+                    theta_measured, alpha_measured, omega_estimate, beta_estimate, pole, rate_gain,
                 )
             finite = _all_finite(th, al, om, be, omega_estimate, beta_estimate)
             if finite:  # else keep the last finite state and estimate
@@ -449,9 +455,9 @@ def _finish_chunk(
         )
     for k in range(m):
         _store_outputs(
-            k if every_episode else rows[k], states, estimator, seen, episode, observations, out, t0[k], theta_d[k],
-            omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], sin_seen[k],
-            cos_seen[k],
+            k if every_episode else rows[k], states, estimator, seen, episode, observations, out, t0[k],
+            theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k],
+            sin_seen[k], cos_seen[k],
         )
 
 
@@ -494,7 +500,9 @@ def _write_ends_compiled(ends: tuple, columns: tuple, first: int, m: int):  # ty
     return _write_ends
 
 
-def _write_end(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float) -> None:
+def _write_end(
+    ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float
+) -> None:
     """:func:`_write_ends` of the ``k``-th episode alone, from its values (a batch of a few
     episodes, :func:`_finish_episodes`)."""
     if len(ends) == 0:
@@ -518,8 +526,9 @@ def _no_end(ends: tuple, k: int, steps: float, t0: float, failed: float, reward:
 # Not inline="always": inlined, numba 0.68 drops the stores to the arrays unpacked from ``ends``
 # (a loop around them, as in _write_ends, keeps them; tests/test_vector.py fails without this).
 @overload(_write_end, jit_options={"cache": True, "nogil": True, "error_model": "numpy"})
-def _write_end_compiled(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float,  # type: ignore[no-untyped-def]
-                        ended: float):
+def _write_end_compiled(  # type: ignore[no-untyped-def]
+    ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float
+):
     if not ends.count:
         return _no_end
     return _write_end
@@ -551,7 +560,8 @@ def _finish_episodes(
         for k in range(n):
             i = k if every_episode else indices[k]
             th, al = states[i, 0], states[i, 1]
-            steps, alpha_measured, failed = episode[i, EPISODE_STEPS], estimator[i, 1], out[i, OUT_PHYSICS_ERROR]
+            steps, alpha_measured = episode[i, EPISODE_STEPS], estimator[i, 1]
+            failed = out[i, OUT_PHYSICS_ERROR]
             time, t0 = _tracking_start(
                 steps, episode[i, EPISODE_TRACKING_START], alpha_measured, control_dt, catch_angle
             )
@@ -562,8 +572,8 @@ def _finish_episodes(
                 fall_angle, arm_limit,
             )
             _store_outputs(
-                i, states, estimator, seen, episode, observations, out, t0, theta_d, omega_d, accel_d, error_theta,
-                error_alpha, reward, terminated, sin_seen, cos_seen,
+                i, states, estimator, seen, episode, observations, out, t0, theta_d, omega_d, accel_d,
+                error_theta, error_alpha, reward, terminated, sin_seen, cos_seen,
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
