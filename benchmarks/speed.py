@@ -503,6 +503,51 @@ def _cpu_name() -> str:
     return platform.processor() or "unknown CPU"
 
 
+# the RK4 loop counts as waiting on latency when it takes this much longer than its operations
+LATENCY_BOUND_MARGIN = 1.1
+
+
+def _rk4_section(rk4: dict[str, Any]) -> list[str]:
+    """The report's section on the RK4 loop (:func:`rk4_figures`): whether it runs at the
+    throughput of its operations or waits on the latency of its iterations, by the figures."""
+    iteration = rk4["loop_ns"] * rk4["lanes"]
+    latency_bound = rk4["loop_ns"] > LATENCY_BOUND_MARGIN * rk4["operations_limit_ns"]
+    rescheduled = (
+        "With the instructions in source order and two groups of episodes interleaved per iteration "
+        f"(LLVM options {', '.join(f'`{option}`' for option in rk4['rescheduled']['llvm_options'])}, set "
+        "in a process of their own; the library sets none: they are global to the process and its other "
+        f"compiled code) the same loop takes {rk4['rescheduled']['loop_ns']:.1f} ns"
+    )
+    measured = (
+        f"The RK4 loop alone (`_rk4_columns` here: the loop of `rip_gym._transition._advance_chunk` over "
+        f"one chunk of {tr._CHUNK} nominal episodes) takes **{rk4['loop_ns']:.1f} ns** per episode step, "
+        f"against {rk4['operations_limit_ns']:.1f} ns for the throughput of its operations "
+        f"({', '.join(f'{count} {kind}' for kind, count in RK4_OPERATIONS.items())}, each kind timed on "
+        f"its own). One RK4 step of one episode, each step from the state the one before left "
+        f"(`_rk4_chain`), takes {rk4['step_latency_ns']:.1f} ns: the latency of its longest chain of "
+        "dependent operations, through the sin/cos, division and square root of one stage after another. "
+        f"An iteration of the loop steps {rk4['lanes']} episodes (the SIMD lanes) and takes "
+        f"{rk4['lanes']} x {rk4['loop_ns']:.1f} = {iteration:.0f} ns, "
+        f"{iteration / rk4['step_latency_ns']:.2f}x that latency"
+    )
+    if latency_bound:
+        heading = "### The RK4 loop runs at the latency of one iteration"
+        text = (
+            f"{measured}: consecutive iterations, independent as they are, do not overlap. The processor "
+            "starts the next iteration's operations early only when they come soon after in the "
+            f"instruction order. {rescheduled}: the instruction order LLVM picks, not the arithmetic, is "
+            "what the loop waits on."
+        )
+    else:
+        heading = "### The RK4 loop runs at the throughput of its operations"
+        text = (
+            f"{measured}. On this machine the loop is no slower than its arithmetic (operations of "
+            "different kinds run on different units at once, so the loop can beat their sum): the "
+            f"latency of its iterations does not hold it back. {rescheduled}."
+        )
+    return ["", heading, "", text]
+
+
 def markdown(record: dict[str, Any]) -> str:
     """docs/benchmarks.md from a run's record."""
     lines = [
@@ -591,29 +636,7 @@ def markdown(record: dict[str, Any]) -> str:
          f"{physics_limit:.1f} ns for its operations ({physics / physics_limit:.1f}x), the outputs "
          f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
     ]
-    rk4 = limit["rk4"]
-    iteration = rk4["loop_ns"] * rk4["lanes"]
-    lines += [
-        "",
-        "### The RK4 loop runs at the latency of one iteration",
-        "",
-        (f"The RK4 loop alone (`_rk4_columns` here: the loop of `rip_gym._transition._advance_chunk` over "
-         f"one chunk of {tr._CHUNK} nominal episodes) takes **{rk4['loop_ns']:.1f} ns** per episode step, "
-         f"against {rk4['operations_limit_ns']:.1f} ns for the throughput of its operations "
-         f"({', '.join(f'{count} {kind}' for kind, count in RK4_OPERATIONS.items())}). One RK4 step of one "
-         f"episode, each step from the state the one before left (`_rk4_chain`), takes "
-         f"{rk4['step_latency_ns']:.1f} ns: the latency of its longest chain of dependent operations, "
-         f"through the sin/cos, division and square root of one stage after another. An iteration of the "
-         f"loop steps {rk4['lanes']} episodes (the SIMD lanes) and takes {rk4['lanes']} x {rk4['loop_ns']:.1f} = "
-         f"{iteration:.0f} ns, {iteration / rk4['step_latency_ns']:.2f}x that latency: consecutive iterations, "
-         "independent as they are, do not overlap. The processor starts the next iteration's operations "
-         "early only when they come soon after in the instruction order. With the instructions in source "
-         "order and two groups of episodes interleaved per iteration (LLVM options "
-         f"{', '.join(f'`{option}`' for option in rk4['rescheduled']['llvm_options'])}, set in a process "
-         "of their own; the library sets none: they are global to the process and its other compiled code) "
-         f"the same loop takes {rk4['rescheduled']['loop_ns']:.1f} ns: the instruction order LLVM picks, "
-         "not the arithmetic, is what the loop waits on."),
-    ]
+    lines += _rk4_section(limit["rk4"])
     if record.get("controllers"):
         lines += [
             "",

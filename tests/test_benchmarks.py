@@ -44,3 +44,19 @@ def test_rk4_loop_and_step_split_run_on_a_few_envs(speed) -> None:  # type: igno
     assert all(math.isfinite(value) and value > 0.0 for value in figures), (rk4, split)
     assert rk4["lanes"] in (2, 4, 8)
     assert set(split) == {"step_ns", "compiled_call_ns", "transition_ns", "physics_ns", "outputs_ns"}
+
+
+@pytest.mark.parametrize(
+    ("loop_ns", "heading"),
+    [(30.0, "runs at the latency of one iteration"), (19.0, "runs at the throughput of its operations")],
+)
+def test_rk4_section_says_what_the_figures_show(speed, loop_ns: float, heading: str) -> None:  # type: ignore[no-untyped-def]
+    """The report calls the RK4 loop latency-bound only when it is slower than its operations'
+    throughput by more than the margin (here 30 and 19 ns against 22 ns)."""
+    rk4 = {
+        "loop_ns": loop_ns, "operations_limit_ns": 22.0, "step_latency_ns": 85.0, "lanes": 8,
+        "rescheduled": {"loop_ns": 16.0, "llvm_options": list(speed.RESCHEDULING_LLVM_OPTIONS)},
+    }
+    _, section_heading, _, text = speed._rk4_section(rk4)
+    assert section_heading.endswith(heading)
+    assert f"**{loop_ns:.1f} ns**" in text and "16.0 ns" in text
