@@ -54,7 +54,7 @@ def export_baseline(revision: str, directory: Path) -> None:
 
 def make(vector_class: Any, num_envs: int) -> Any:
     """A ``vector_class`` env of ``num_envs`` sub-envs (``nominal``, episodes of up to 20 s; the
-    single env's end only when they terminate, as it has no time limit without ``gym.make``)."""
+    single env's episodes end only when they terminate: it has no time limit without ``gym.make``)."""
     if isinstance(vector_class, functools.partial):  # SingleAsBatch
         return vector_class(scenario="nominal")
     return vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
