@@ -249,9 +249,10 @@ def _advance(
     the compiler knows do not overlap. A batch of a few episodes (the single env) goes one episode
     at a time instead, in scalars, with the same helpers in the same order (so the same results bit
     for bit, tests): for it the chunk loops' fixed cost (views, vector-loop set-up, about 0.5 us a
-    call) is several times the arithmetic. The scalar loop indexes the arrays itself: inlined
-    helpers that take arrays cost reference counting on every call. Writes the new state and
-    estimator, the terminal voltage to ``out[:, OUT_VOLTAGE]`` and the physics-error flag to
+    call) is several times the arithmetic. The scalar loop indexes the arrays itself: written as
+    inlined helpers that take the arrays, the same code took about half again as long (numba's
+    reference counts of the arrays passed, by all signs). Writes the new state and estimator, the
+    terminal voltage to ``out[:, OUT_VOLTAGE]`` and the physics-error flag to
     ``out[:, OUT_PHYSICS_ERROR]``.
     """
     n = states.shape[0]
