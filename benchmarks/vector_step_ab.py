@@ -9,7 +9,8 @@ hits both alike. It prints each run's time per env step, the median ratio (this 
 baseline; below 1 is faster) and the ratio of the two fastest runs (on a busy host, the runs least
 slowed by other work). One process and alternation make it far less noisy than comparing
 two runs of ``benchmarks/speed.py``. With ``--single`` it does the same for the single env
-(``RIPTrackEnv``, unwrapped; ``gym.make``'s wrappers are the same code in both): its time per step.
+(``RIPTrackEnv`` in the ``TimeLimit`` that ``gym.make`` adds; its other wrappers are the same code
+in both): its time per step.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 REPOSITORY = Path(__file__).resolve().parent.parent
@@ -52,17 +54,9 @@ def export_baseline(revision: str, directory: Path) -> None:
         source.write_text(text)
 
 
-def make(vector_class: Any, num_envs: int) -> Any:
-    """A ``vector_class`` env of ``num_envs`` sub-envs (``nominal``, episodes of up to 20 s; the
-    single env's episodes end only when they terminate: it has no time limit without ``gym.make``)."""
-    if isinstance(vector_class, functools.partial):  # SingleAsBatch
-        return vector_class(scenario="nominal")
-    return vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
-
-
 def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.ndarray]]:
     """A vector env after 1,000 steps of random actions, and its 64 actions."""
-    env = make(vector_class, num_envs)
+    env = vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = [rng.uniform(-1.0, 1.0, (num_envs, 1)).astype(np.float32) for _ in range(64)]
@@ -72,14 +66,16 @@ def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.
 
 
 class SingleAsBatch:
-    """The single env with the vector env's calls: actions (1, 1), ``num_envs`` 1, and a new
-    episode (seed-free reset) after one ends, so that episodes end and reset at their steady rate;
-    ``step`` returns the vector env's tuple, a batch of one."""
+    """The single env ``env_class(**options)`` in a ``TimeLimit``, with the vector env's calls:
+    built with ``num_envs`` 1, actions (1, 1), a new episode (seed-free reset) after one ends, so
+    that episodes end and reset at their steady rate; ``step`` returns the vector env's tuple, a
+    batch of one."""
 
-    num_envs = 1
-
-    def __init__(self, env_class: Any, **options: Any) -> None:
-        self.env = env_class(**options)
+    def __init__(self, env_class: Any, num_envs: int, max_episode_steps: int, **options: Any) -> None:
+        if num_envs != 1:
+            raise ValueError(f"num_envs: expected 1 for the single env, got {num_envs!r}")
+        self.num_envs = 1
+        self.env = gym.wrappers.TimeLimit(env_class(**options), max_episode_steps)
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
         observation, info = self.env.reset(seed=seed)
@@ -100,7 +96,8 @@ def bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
 
 def same_steps(baseline_class: Any, tree_class: Any, num_envs: int, steps: int = 300) -> bool:
     """Whether both envs, reset alike, give bit-equal observations, rewards, flags and states."""
-    baseline, tree = make(baseline_class, num_envs), make(tree_class, num_envs)
+    baseline = baseline_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    tree = tree_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
     same = bit_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
     rng = np.random.default_rng(1)
     for _ in range(steps):

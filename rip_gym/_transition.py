@@ -288,6 +288,8 @@ def _advance(
                     _encoder(seen_theta, counts_per_radian), _encoder(seen_alpha, counts_per_radian),
                     theta_measured, alpha_measured, omega_estimate, beta_estimate, pole, rate_gain,
                 )
+            # as _advance_chunk's last loop, written out in both: a shared inlined helper with the
+            # arrays made the large batch's step about 1.6x slower
             finite = _all_finite(th, al, om, be, omega_estimate, beta_estimate)
             if finite:  # else keep the last finite state and estimate
                 states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th, al, om, be
@@ -505,7 +507,8 @@ def _write_end(
     ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float
 ) -> None:
     """:func:`_write_ends` of the ``k``-th episode alone, from its values (a batch of a few
-    episodes, :func:`_finish_episodes`)."""
+    episodes, :func:`_finish_episodes`). Its twin there stays written out: with a helper of the
+    values called per element, LLVM left that loop off the SIMD lanes ("too many memory checks")."""
     if len(ends) == 0:
         return
     (
