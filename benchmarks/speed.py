@@ -13,7 +13,11 @@ In one run, every figure as a ratio against a reference measured in the same run
   kind (vectorized arithmetic, sqrt, division, the vectorizable sin/cos, libm's sin and cos), the
   time they add up to, and the compiled transition's measured time per env step;
 * the RK4 loop alone against the latency of one RK4 step and the throughput of its operations,
-  and the same loop compiled with its instructions in source order (LLVM options in a subprocess);
+  with the lanes LLVM vectorized it with (read from its assembly), and the same loop compiled with
+  its instructions in source order (LLVM options in a subprocess);
+* on a machine with AVX-512, whose LLVM tuning may prefer 256-bit vectors: the RK4 loop and the
+  vector env at the largest N compiled for 512-bit vectors (``NUMBA_CPU_FEATURES`` in a
+  subprocess), and whether the results there are this process's bit for bit;
 * the baseline controllers: one batched ``predict`` for N = 1024 observations per env, and one
   scalar step;
 * PPO (stable-baselines3) training steps/s on ``agents.vec_env.NativeVecEnv`` against
@@ -33,11 +37,13 @@ The issue's targets are printed beside each ratio; the exit status is 1 when one
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import json
 import math
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -135,6 +141,55 @@ def vector_env_rate(env_id: str, num_envs: int, seconds: float, seed: int = 0, *
     rate = steps * num_envs / (time.perf_counter() - start)
     envs.close()
     return rate
+
+
+def vector_env_ratios(num_envs: int, seconds: float, repeats: int) -> dict[str, list[float]]:
+    """The native vector env's rate at ``num_envs`` and CartPole's vector env's, measured one after
+    the other ``repeats`` times (:func:`vector_env_rate`), and each repeat's ratio."""
+    rates: dict[str, list[float]] = {"rip": [], "cartpole": []}
+    for _ in range(repeats):
+        rates["rip"].append(vector_env_rate(ENV_ID, num_envs, seconds, scenario=SCENARIO))
+        rates["cartpole"].append(vector_env_rate("CartPole-v1", num_envs, seconds))
+    return {**rates, "ratios": [ours / theirs for ours, theirs in zip(rates["rip"], rates["cartpole"])]}
+
+
+def results_digest(num_envs: int = 1024, steps: int = 1500) -> str:
+    """SHA-256 of what the vector env returns (observations, rewards, terminations, truncations and
+    info's state, measurement, voltage, reference and tracking error) over ``steps`` seeded
+    random steps of ``num_envs`` episodes in the ``nominal`` and the ``stress`` scenario (noise,
+    impulses, delay, random plants): equal digests, the same results bit for bit."""
+    digest = hashlib.sha256()
+    for scenario in ("nominal", "stress"):
+        envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=scenario)
+        envs.reset(seed=0)
+        envs.action_space.seed(0)
+        for _ in range(steps):
+            observations, rewards, terminated, truncated, info = envs.step(envs.action_space.sample())
+            for array in (observations, rewards, terminated, truncated, *(info[key] for key in RESULT_INFO_KEYS)):
+                digest.update(np.ascontiguousarray(array).tobytes())
+        envs.close()
+    return digest.hexdigest()
+
+
+RESULT_INFO_KEYS = ("state", "measurement", "voltage", "reference", "tracking_error")
+
+
+def wide_vector_env_figures(num_envs: int, seconds: float, repeats: int) -> dict[str, Any] | None:
+    """:func:`vector_env_ratios` at ``num_envs`` in a fresh process compiled for 512-bit vectors
+    (``NUMBA_CPU_FEATURES`` of :func:`wide_vector_features`, numba's cache in a scratch folder),
+    and whether its :func:`results_digest` is this process's; None without AVX-512."""
+    wide = wide_vector_features()
+    if wide is None:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        result = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), "--vector-only", "--num-envs", str(num_envs),
+             "--seconds", str(seconds), "--repeats", str(repeats)],
+            check=True, capture_output=True, text=True,
+            env={**os.environ, "NUMBA_CPU_FEATURES": wide, "NUMBA_CACHE_DIR": folder},
+        )
+    figures = json.loads(result.stdout)
+    return {**figures, "num_envs": num_envs, "same_results": figures["digest"] == results_digest()}
 
 
 # --- the arithmetic limit ----------------------------------------------------------------------
@@ -260,14 +315,6 @@ def _rk4_columns(states: np.ndarray, volts: np.ndarray, coefficients: np.ndarray
         states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
 
 
-def _simd_lanes() -> int:
-    """float64 lanes of this machine's widest vector registers, as LLVM sees them."""
-    import llvmlite.binding as llvm
-
-    features = llvm.get_host_cpu_features()
-    return 8 if features.get("avx512f") else 4 if features.get("avx") else 2
-
-
 def rk4_inputs(num_envs: int = tr._CHUNK) -> dict[str, np.ndarray]:
     """States and plant coefficients of the nominal vector env after its warm-up
     (:func:`_warm_vector_env`), random terminal voltages (seeded) and the RK4 step [s]."""
@@ -283,9 +330,11 @@ def rk4_inputs(num_envs: int = tr._CHUNK) -> dict[str, np.ndarray]:
     return inputs
 
 
-def rk4_loop(inputs: dict[str, np.ndarray], steps: int = 200) -> dict[str, float]:
+def rk4_loop(inputs: dict[str, np.ndarray], steps: int = 200) -> dict[str, Any]:
     """The RK4 loop over the episodes of ``inputs`` (:func:`rk4_inputs`) [ns per episode and step]
-    against the latency of one RK4 step (a dependent chain of steps of one episode)."""
+    against the latency of one RK4 step (a dependent chain of steps of one episode), and the
+    episodes an iteration of the loop steps (``lanes``: :func:`vectorization_width` of its
+    assembly)."""
     states, volts, coefficients, h = inputs["states"], inputs["volts"], inputs["coefficients"], float(inputs["h"])
     _rk4_columns(states.copy(), volts, coefficients, h, 1)
     columns = _best_seconds_per_call(lambda: _rk4_columns(states.copy(), volts, coefficients, h, steps), 20)
@@ -297,32 +346,65 @@ def rk4_loop(inputs: dict[str, np.ndarray], steps: int = 200) -> dict[str, float
     return {
         "loop_ns": (columns - copies) / (steps * states.shape[0]) * 1e9,
         "step_latency_ns": chain / chain_steps * 1e9,
-        "lanes": _simd_lanes(),
+        "lanes": vectorization_width(_rk4_columns.inspect_asm(_rk4_columns.signatures[0])),
     }
 
 
-def rk4_loop_rescheduled(inputs: dict[str, np.ndarray]) -> dict[str, Any]:
-    """:func:`rk4_loop` in a fresh process with ``RESCHEDULING_LLVM_OPTIONS`` set before anything
-    is compiled (and numba's cache in a scratch folder, so that nothing compiled there is kept)."""
+# The square roots of the RK4 loop's packed instructions in x86 assembly, and their registers' float64
+# lanes: the width LLVM vectorized the loop with, which need not be the machine's widest registers
+# (LLVM's tuning for some AVX-512 CPUs prefers 256-bit vectors).
+PACKED_SQRT = re.compile(r"\bv?sqrtpd\s[^\n]*%(?P<register>[xyz])mm")
+SCALAR_SQRT = re.compile(r"\bv?sqrtsd\s")
+REGISTER_LANES = {"x": 2, "y": 4, "z": 8}
+
+
+def vectorization_width(assembly: str) -> int | None:
+    """float64 lanes of the widest packed square root in ``assembly`` (x86, AT&T syntax: the RK4
+    loop, its only square roots); 1 if it has only scalar ones, None if it has none."""
+    lanes = {REGISTER_LANES[match["register"]] for match in PACKED_SQRT.finditer(assembly)}
+    if lanes:
+        return max(lanes)
+    return 1 if SCALAR_SQRT.search(assembly) else None
+
+
+def rk4_loop_in_process(
+    inputs: dict[str, np.ndarray], llvm_options: tuple[str, ...] = (), environment: dict[str, str] | None = None
+) -> dict[str, Any]:
+    """:func:`rk4_loop` in a fresh process, ``llvm_options`` set and ``environment`` added to its
+    environment before anything is compiled (and numba's cache in a scratch folder, so that
+    nothing compiled there is kept)."""
     with tempfile.TemporaryDirectory() as folder:
         np.savez(Path(folder) / "inputs.npz", **inputs)
         result = subprocess.run(
             [sys.executable, str(Path(__file__).resolve()), "--rk4-loop-only", str(Path(folder) / "inputs.npz"),
-             *(f"--llvm-option={option}" for option in RESCHEDULING_LLVM_OPTIONS)],
-            check=True, capture_output=True, text=True, env={**os.environ, "NUMBA_CACHE_DIR": folder},
+             *(f"--llvm-option={option}" for option in llvm_options)],
+            check=True, capture_output=True, text=True,
+            env={**os.environ, **(environment or {}), "NUMBA_CACHE_DIR": folder},
         )
-    return {"llvm_options": list(RESCHEDULING_LLVM_OPTIONS), **json.loads(result.stdout)}
+    return {"llvm_options": list(llvm_options), **json.loads(result.stdout)}
+
+
+def wide_vector_features() -> str | None:
+    """``NUMBA_CPU_FEATURES`` for 512-bit vectors on this machine: its CPU features with LLVM's
+    preference for 256-bit vectors switched off; None without AVX-512."""
+    import llvmlite.binding as llvm
+
+    features = llvm.get_host_cpu_features()
+    return features.flatten() + ",-prefer-256-bit" if features.get("avx512f") else None
 
 
 def rk4_figures(operations_limit_ns: float) -> dict[str, Any]:
-    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations
-    (``RK4_OPERATIONS``, as measured by :func:`arithmetic_limit`) and the loop with its
-    instructions in source order (:func:`rk4_loop_rescheduled`)."""
+    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations (``RK4_OPERATIONS``, as measured by
+    :func:`arithmetic_limit`), the loop with its instructions in source order
+    (``RESCHEDULING_LLVM_OPTIONS``) and, on a machine with AVX-512, with 512-bit vectors
+    (:func:`wide_vector_features`)."""
     inputs = rk4_inputs()
+    wide = wide_vector_features()
     return {
         **rk4_loop(inputs),
         "operations_limit_ns": operations_limit_ns,
-        "rescheduled": rk4_loop_rescheduled(inputs),
+        "rescheduled": rk4_loop_in_process(inputs, RESCHEDULING_LLVM_OPTIONS),
+        "wide_vectors": None if wide is None else rk4_loop_in_process(inputs, environment={"NUMBA_CPU_FEATURES": wide}),
     }
 
 
@@ -510,8 +592,10 @@ LATENCY_BOUND_MARGIN = 1.1
 def _rk4_section(rk4: dict[str, Any]) -> list[str]:
     """The report's section on the RK4 loop (:func:`rk4_figures`): whether it runs at the
     throughput of its operations or waits on the latency of its iterations, by the figures."""
-    iteration = rk4["loop_ns"] * rk4["lanes"]
+    lanes = rk4["lanes"] or 1  # None: not x86, counted as one episode per iteration, and said so below
+    iteration = rk4["loop_ns"] * lanes
     latency_bound = rk4["loop_ns"] > LATENCY_BOUND_MARGIN * rk4["operations_limit_ns"]
+    overlap = iteration / rk4["step_latency_ns"]
     rescheduled = (
         "With the instructions in source order and two groups of episodes interleaved per iteration "
         f"(LLVM options {', '.join(f'`{option}`' for option in rk4['rescheduled']['llvm_options'])}, set "
@@ -526,9 +610,12 @@ def _rk4_section(rk4: dict[str, Any]) -> list[str]:
         f"its own). One RK4 step of one episode, each step from the state the one before left "
         f"(`_rk4_chain`), takes {rk4['step_latency_ns']:.1f} ns: the latency of its longest chain of "
         "dependent operations, through the sin/cos, division and square root of one stage after another. "
-        f"An iteration of the loop steps {rk4['lanes']} episodes (the SIMD lanes) and takes "
-        f"{rk4['lanes']} x {rk4['loop_ns']:.1f} = {iteration:.0f} ns, "
-        f"{iteration / rk4['step_latency_ns']:.2f}x that latency"
+        + (f"An iteration of the loop steps {lanes} episodes (the float64 lanes of its packed square roots "
+           f"in its assembly) and takes {lanes} x {rk4['loop_ns']:.1f} = {iteration:.0f} ns, "
+           if rk4["lanes"] else
+           f"Its width unread (its assembly is not x86), an iteration of at least one episode takes "
+           f"{iteration:.0f} ns or more, ")
+        + f"{overlap:.2f}x that latency"
     )
     if latency_bound:
         heading = "### The RK4 loop runs at the latency of one iteration"
@@ -540,12 +627,50 @@ def _rk4_section(rk4: dict[str, Any]) -> list[str]:
         )
     else:
         heading = "### The RK4 loop runs at the throughput of its operations"
+        if not rk4["lanes"]:
+            iterations = ""
+        elif overlap < 1.0 / LATENCY_BOUND_MARGIN:
+            iterations = "; the latency of its iterations does not hold it back"
+        else:
+            iterations = "; its iterations take about the latency of one step as well, so both bounds are close here"
         text = (
             f"{measured}. On this machine the loop is no slower than its arithmetic (operations of "
-            "different kinds run on different units at once, so the loop can beat their sum): the "
-            f"latency of its iterations does not hold it back. {rescheduled}."
+            f"different kinds run on different units at once, so the loop can beat their sum){iterations}. "
+            f"{rescheduled}."
         )
     return ["", heading, "", text]
+
+
+def _wide_vectors_section(
+    rk4: dict[str, Any], vector: dict[str, Any] | None, baseline_ratios: list[float] | None
+) -> list[str]:
+    """The report's section on 512-bit vectors (:func:`rk4_figures`' ``wide_vectors`` and
+    :func:`wide_vector_env_figures`, against ``baseline_ratios``, this run's ratios at the same N),
+    none on a machine without AVX-512."""
+    wide = rk4.get("wide_vectors")
+    if wide is None:
+        return []
+    text = (
+        f"This machine has AVX-512, yet LLVM gives the RK4 loop {rk4['lanes']} float64 lanes: its tuning "
+        "for this CPU prefers 256-bit vectors. Compiled in a process of its own with `NUMBA_CPU_FEATURES` "
+        "set to the machine's features plus `-prefer-256-bit` (numba reads it when it is imported; the "
+        "library sets nothing of the kind, global as it is to the process and its other compiled code), "
+        f"the loop gets {wide['lanes']} lanes and takes {wide['loop_ns']:.1f} ns per episode step "
+        f"(against {rk4['loop_ns']:.1f} ns above)"
+    )
+    if vector is not None:
+        ratios = vector["ratios"]
+        same = "the same bit for bit" if vector["same_results"] else "**not the same**"
+        text += (
+            f"; the vector env at N = {vector['num_envs']} reaches {statistics.median(ratios):.2f}x "
+            f"({min(ratios):.2f}-{max(ratios):.2f}x) CartPole's vector env in that process (median and range "
+            f"of {len(ratios)} repeats, each pair measured moments apart)"
+            + (f", against {statistics.median(baseline_ratios):.2f}x above" if baseline_ratios else "")
+            + ". Its results over "
+            "`results_digest`'s steps (1,500 seeded random steps of 1,024 episodes in `nominal` and "
+            f"`stress`: observations, rewards, ends and info) are {same} as this process's"
+        )
+    return ["", "### With 512-bit vectors", "", text + "."]
 
 
 def markdown(record: dict[str, Any]) -> str:
@@ -637,6 +762,10 @@ def markdown(record: dict[str, Any]) -> str:
          f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
     ]
     lines += _rk4_section(limit["rk4"])
+    wide = record.get("wide_vectors")
+    lines += _wide_vectors_section(
+        limit["rk4"], wide, wide and record["repeat_ratios"].get(f"vector_{wide['num_envs']}")
+    )
     if record.get("controllers"):
         lines += [
             "",
@@ -681,6 +810,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-experiments", action="store_true", help="leave out table2 and compare")
     parser.add_argument("--rk4-loop-only", type=Path, default=None, metavar="INPUTS",
                         help="only print rk4_loop of these inputs (.npz of rk4_inputs) as JSON")
+    parser.add_argument("--vector-only", action="store_true",
+                        help="only print vector_env_ratios at the one --num-envs and results_digest as JSON")
     parser.add_argument("--llvm-option", action="append", default=[],
                         help="with --rk4-loop-only: set this LLVM option before compiling (repeatable)")
     args = parser.parse_args(argv)
@@ -699,6 +830,12 @@ def main(argv: list[str] | None = None) -> int:
             f"--seconds must be > 0, --repeats >= 1 and --num-envs >= 1; got {args.seconds}, "
             f"{args.repeats}, {args.num_envs}"
         )
+    if args.vector_only:
+        if len(args.num_envs) != 1:
+            parser.error(f"--vector-only takes one --num-envs; got {args.num_envs}")
+        figures = vector_env_ratios(args.num_envs[0], args.seconds, args.repeats)
+        print(json.dumps({**figures, "digest": results_digest()}))
+        return 0
 
     keys = ["rip", "pendulum"] + [f"{side}_{n}" for n in args.num_envs for side in ("rip_vec", "cartpole_vec")]
     rates: dict[str, list[float]] = {key: [] for key in keys}
@@ -723,6 +860,7 @@ def main(argv: list[str] | None = None) -> int:
         "repeat_rates": rates,
         "repeat_ratios": repeat_ratios,
         "limit": arithmetic_limit(max(args.num_envs)),
+        "wide_vectors": wide_vector_env_figures(max(args.num_envs), args.seconds, args.repeats),
         "controllers": controller_figures(3),
         "training": None if args.skip_training else training_figures(),
         "experiments": None if args.skip_experiments else {
@@ -767,6 +905,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"RK4 loop: {rk4['loop_ns']:.1f} ns per episode step; one step's latency {rk4['step_latency_ns']:.1f} ns "
           f"/ {rk4['lanes']} lanes; operations {rk4['operations_limit_ns']:.1f} ns; in source order "
           f"{rk4['rescheduled']['loop_ns']:.1f} ns")
+    if rk4["wide_vectors"] is not None:
+        print(f"RK4 loop with 512-bit vectors: {rk4['wide_vectors']['loop_ns']:.1f} ns per episode step "
+              f"/ {rk4['wide_vectors']['lanes']} lanes")
+    if record["wide_vectors"] is not None:
+        wide = record["wide_vectors"]
+        print(f"vector env with 512-bit vectors, N = {wide['num_envs']}: {statistics.median(wide['ratios']):.2f}x "
+              f"CartPole's; same results: {wide['same_results']}")
     for name, verdict in verdicts.items():
         print(f"{name}: {verdict}")
     if record["training"]:

@@ -60,3 +60,65 @@ def test_rk4_section_says_what_the_figures_show(speed, loop_ns: float, heading: 
     _, section_heading, _, text = speed._rk4_section(rk4)
     assert section_heading.endswith(heading)
     assert f"**{loop_ns:.1f} ns**" in text and "16.0 ns" in text
+
+
+@pytest.mark.parametrize(
+    ("assembly", "lanes"),
+    [
+        ("vsqrtpd\t%ymm1, %ymm1\n\tvsqrtsd\t%xmm8, %xmm8, %xmm8\n", 4),
+        ("vsqrtpd\t(%rax), %zmm3\n\tvsqrtpd\t%ymm0, %ymm0\n", 8),
+        ("sqrtpd\t%xmm0, %xmm0\n", 2),
+        ("vsqrtsd\t%xmm25, %xmm25, %xmm25\n", 1),
+        ("vdivpd\t%ymm1, %ymm2, %ymm3\n", None),
+    ],
+)
+def test_vectorization_width_is_the_widest_packed_square_root(speed, assembly: str, lanes: int | None) -> None:  # type: ignore[no-untyped-def]
+    assert speed.vectorization_width(assembly) == lanes
+
+
+def test_rk4_loop_lanes_are_those_of_its_assembly(speed) -> None:  # type: ignore[no-untyped-def]
+    """The lanes the report multiplies by are read from the compiled loop, not from the CPU's widest
+    registers: x86 always has packed square roots of some width, and the loop is vectorized."""
+    rk4 = speed.rk4_loop(speed.rk4_inputs(num_envs=12), steps=1)
+    assembly = speed._rk4_columns.inspect_asm(speed._rk4_columns.signatures[0])
+    assert rk4["lanes"] == speed.vectorization_width(assembly) > 1
+
+
+@pytest.mark.parametrize(
+    ("lanes", "clause"),
+    [(2, "does not hold it back"), (4, "both bounds are close here"), (None, "Its width unread")],
+)
+def test_rk4_section_weighs_the_iteration_against_the_latency(speed, lanes: int | None, clause: str) -> None:  # type: ignore[no-untyped-def]
+    """At 20 ns per episode step against a step latency of 85 ns, 2 lanes make an iteration of 40 ns
+    (iterations overlap), 4 lanes one of 80 ns (about the latency)."""
+    rk4 = {
+        "loop_ns": 20.0, "operations_limit_ns": 22.0, "step_latency_ns": 85.0, "lanes": lanes,
+        "rescheduled": {"loop_ns": 16.0, "llvm_options": list(speed.RESCHEDULING_LLVM_OPTIONS)},
+    }
+    _, heading, _, text = speed._rk4_section(rk4)
+    assert heading.endswith("runs at the throughput of its operations") and clause in text
+    if lanes:
+        assert f"{lanes} x 20.0 = {20 * lanes} ns" in text
+
+
+def test_wide_vectors_section_reports_the_figures_and_whether_results_agree(speed) -> None:  # type: ignore[no-untyped-def]
+    rk4 = {"loop_ns": 20.0, "lanes": 4, "wide_vectors": {"loop_ns": 15.0, "lanes": 8}}
+    vector = {"num_envs": 8192, "ratios": [0.6, 0.7, 0.65], "same_results": True}
+    assert speed._wide_vectors_section({**rk4, "wide_vectors": None}, vector, [0.5]) == []
+    text = speed._wide_vectors_section(rk4, vector, [0.5, 0.55])[-1]
+    assert "8 lanes and takes 15.0 ns" in text and "0.65x (0.60-0.70x)" in text and "against 0.53x" in text
+    assert "the same bit for bit" in text
+    differing = speed._wide_vectors_section(rk4, {**vector, "same_results": False}, None)[-1]
+    assert "**not the same**" in differing and "x above" not in differing
+
+
+def test_results_digest_is_seeded_and_sees_every_step(speed) -> None:  # type: ignore[no-untyped-def]
+    digest = speed.results_digest(num_envs=3, steps=4)
+    assert digest == speed.results_digest(num_envs=3, steps=4)
+    assert digest != speed.results_digest(num_envs=3, steps=5)
+
+
+def test_vector_only_takes_one_num_envs(speed, capsys) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(SystemExit):
+        speed.main(["--vector-only", "--num-envs", "4", "8"])
+    assert "--vector-only takes one --num-envs; got [4, 8]" in capsys.readouterr().err
