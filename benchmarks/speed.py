@@ -495,9 +495,11 @@ def controller_figures(repeats: int) -> dict[str, dict[str, float]]:
 # --- training --------------------------------------------------------------------------------
 
 
-def training_figures(num_envs: int = 8, timesteps: int = 16_384) -> dict[str, dict[str, float]]:
+def training_figures(num_envs: int = 8, timesteps: int = 8_192, repeats: int = 3) -> dict[str, dict[str, Any]]:
     """PPO steps/s on RIPTrack at decimation 10 over each VecEnv, and the share of training time
-    spent in ``step_wait`` (the envs)."""
+    spent in ``step_wait`` (the envs): ``repeats`` rounds of ``timesteps`` each, the VecEnvs taking
+    turns in each round (so that drifts in machine load hit all of them), each figure the median
+    of its rounds with their range."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper
@@ -530,18 +532,28 @@ def training_figures(num_envs: int = 8, timesteps: int = 16_384) -> dict[str, di
         "DummyVecEnv": lambda: DummyVecEnv([lambda: gym.make(ENV_ID, **options)] * num_envs),
         "SubprocVecEnv": lambda: SubprocVecEnv([lambda: gym.make(ENV_ID, **options)] * num_envs),
     }
-    figures = {}
+    envs, models = {}, {}
     for name, make in makers.items():
-        env = Timed(make())
-        model = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=10, seed=0, device="cpu")
-        model.learn(2048)  # warm-up: compilation, first rollout
-        env.env_seconds = 0.0
-        start = time.perf_counter()
-        model.learn(timesteps, reset_num_timesteps=False)
-        seconds = time.perf_counter() - start
-        figures[name] = {"steps_per_s": timesteps / seconds, "env_share": env.env_seconds / seconds}
+        envs[name] = Timed(make())
+        models[name] = PPO("MlpPolicy", envs[name], n_steps=256, batch_size=256, n_epochs=10, seed=0, device="cpu")
+        models[name].learn(2048)  # warm-up: compilation, first rollout
+    rates: dict[str, list[float]] = {name: [] for name in makers}
+    shares: dict[str, list[float]] = {name: [] for name in makers}
+    for _ in range(repeats):
+        for name, model in models.items():
+            envs[name].env_seconds = 0.0
+            start = time.perf_counter()
+            model.learn(timesteps, reset_num_timesteps=False)
+            seconds = time.perf_counter() - start
+            rates[name].append(timesteps / seconds)
+            shares[name].append(envs[name].env_seconds / seconds)
+    for env in envs.values():
         env.close()
-    return figures
+    return {
+        name: {"steps_per_s": statistics.median(rates[name]), "steps_per_s_range": [min(rates[name]), max(rates[name])],
+               "env_share": statistics.median(shares[name]), "repeats": repeats, "timesteps": timesteps}
+        for name in makers
+    }
 
 
 # --- experiments -------------------------------------------------------------------------------
@@ -780,15 +792,22 @@ def markdown(record: dict[str, Any]) -> str:
                 f"{figure['scalar_step_us']:.2f} | <= {TARGETS['scalar_step_us']:.0f} |"
             )
     if record.get("training"):
+        first = next(iter(record["training"].values()))
         lines += [
             "",
             "## PPO training (stable-baselines3, 8 envs, `RIPTrack-v1` at decimation 10)",
+            "",
+            (f"Each VecEnv trains its own PPO; they take turns, {first['repeats']} rounds of "
+             f"{first['timesteps']:,} steps each; each figure is the median of the rounds, with their range."),
             "",
             "| VecEnv | PPO steps/s | share of training time in the env |",
             "|---|---:|---:|",
         ]
         for name, figure in record["training"].items():
-            lines.append(f"| `{name}` | {figure['steps_per_s']:,.0f} | {100 * figure['env_share']:.0f} % |")
+            low, high = figure["steps_per_s_range"]
+            lines.append(
+                f"| `{name}` | {figure['steps_per_s']:,.0f} ({low:,.0f}-{high:,.0f}) | {100 * figure['env_share']:.0f} % |"
+            )
     if record.get("experiments"):
         lines += ["", "## Experiments with their defaults", "", "| command | wall time [s] | target [s] |", "|---|---:|---:|"]
         for name, seconds in record["experiments"].items():
