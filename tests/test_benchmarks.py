@@ -122,3 +122,13 @@ def test_vector_only_takes_one_num_envs(speed, capsys) -> None:  # type: ignore[
     with pytest.raises(SystemExit):
         speed.main(["--vector-only", "--num-envs", "4", "8"])
     assert "--vector-only takes one --num-envs; got [4, 8]" in capsys.readouterr().err
+
+
+def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed) -> None:  # type: ignore[no-untyped-def]
+    """docs/benchmarks.md is speed.py's report of the run recorded in docs/benchmarks.json, as
+    written (not edited by hand, nor left behind by a change to the report)."""
+    import json
+
+    docs = SPEED_PATH.parent.parent / "docs"
+    record = json.loads((docs / "benchmarks.json").read_text())
+    assert speed.markdown(record) == (docs / "benchmarks.md").read_text()
