@@ -153,7 +153,12 @@ def vector_env_ratios(num_envs: int, seconds: float, repeats: int) -> dict[str, 
     return {**rates, "ratios": [ours / theirs for ours, theirs in zip(rates["rip"], rates["cartpole"])]}
 
 
-def results_digest(num_envs: int = 1024, steps: int = 1500) -> str:
+# What results_digest hashes: the returned arrays and these info keys, over this many steps and episodes.
+RESULT_INFO_KEYS = ("state", "measurement", "voltage", "reference", "tracking_error")
+DIGEST_NUM_ENVS, DIGEST_STEPS = 1024, 1500
+
+
+def results_digest(num_envs: int = DIGEST_NUM_ENVS, steps: int = DIGEST_STEPS) -> str:
     """SHA-256 of what the vector env returns (observations, rewards, terminations, truncations and
     info's state, measurement, voltage, reference and tracking error) over ``steps`` seeded
     random steps of ``num_envs`` episodes in the ``nominal`` and the ``stress`` scenario (noise,
@@ -169,9 +174,6 @@ def results_digest(num_envs: int = 1024, steps: int = 1500) -> str:
                 digest.update(np.ascontiguousarray(array).tobytes())
         envs.close()
     return digest.hexdigest()
-
-
-RESULT_INFO_KEYS = ("state", "measurement", "voltage", "reference", "tracking_error")
 
 
 def wide_vector_env_figures(num_envs: int, seconds: float, repeats: int) -> dict[str, Any] | None:
@@ -367,7 +369,7 @@ def vectorization_width(assembly: str) -> int | None:
     return 1 if SCALAR_SQRT.search(assembly) else None
 
 
-def rk4_loop_in_process(
+def rk4_loop_in_subprocess(
     inputs: dict[str, np.ndarray], llvm_options: tuple[str, ...] = (), environment: dict[str, str] | None = None
 ) -> dict[str, Any]:
     """:func:`rk4_loop` in a fresh process, ``llvm_options`` set and ``environment`` added to its
@@ -394,17 +396,17 @@ def wide_vector_features() -> str | None:
 
 
 def rk4_figures(operations_limit_ns: float) -> dict[str, Any]:
-    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations (``RK4_OPERATIONS``, as measured by
-    :func:`arithmetic_limit`), the loop with its instructions in source order
-    (``RESCHEDULING_LLVM_OPTIONS``) and, on a machine with AVX-512, with 512-bit vectors
-    (:func:`wide_vector_features`)."""
+    """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations
+    (``RK4_OPERATIONS``, as measured by :func:`arithmetic_limit`), the loop with its instructions
+    in source order (``RESCHEDULING_LLVM_OPTIONS``) and, on a machine with AVX-512, with 512-bit
+    vectors (:func:`wide_vector_features`)."""
     inputs = rk4_inputs()
     wide = wide_vector_features()
     return {
         **rk4_loop(inputs),
         "operations_limit_ns": operations_limit_ns,
-        "rescheduled": rk4_loop_in_process(inputs, RESCHEDULING_LLVM_OPTIONS),
-        "wide_vectors": None if wide is None else rk4_loop_in_process(inputs, environment={"NUMBA_CPU_FEATURES": wide}),
+        "rescheduled": rk4_loop_in_subprocess(inputs, RESCHEDULING_LLVM_OPTIONS),
+        "wide_vectors": None if wide is None else rk4_loop_in_subprocess(inputs, environment={"NUMBA_CPU_FEATURES": wide}),
     }
 
 
@@ -679,8 +681,8 @@ def _wide_vectors_section(
             f"of {len(ratios)} repeats, each pair measured moments apart)"
             + (f", against {statistics.median(baseline_ratios):.2f}x above" if baseline_ratios else "")
             + ". Its results over "
-            "`results_digest`'s steps (1,500 seeded random steps of 1,024 episodes in `nominal` and "
-            f"`stress`: observations, rewards, ends and info) are {same} as this process's"
+            f"`results_digest`'s steps ({DIGEST_STEPS:,} seeded random steps of {DIGEST_NUM_ENVS:,} episodes in "
+            f"`nominal` and `stress`: observations, rewards, ends and info) are {same} as this process's"
         )
     return ["", "### With 512-bit vectors", "", text + "."]
 
