@@ -1,0 +1,113 @@
+"""Tests of ``benchmarks/instructions.py``'s parsing and arithmetic on callgrind files written here
+(the valgrind runs themselves take minutes and are not run)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+INSTRUCTIONS_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "instructions.py"
+
+# Name compression, a relative and a starred position, a call whose inclusive cost must not count as
+# the caller's own, and a callee object named first in a cob= line.
+CALLGRIND = """# callgrind format
+version: 1
+positions: line
+events: Ir
+summary: 1000
+
+ob=(1) /usr/lib/x86_64-linux-gnu/libm.so.6
+fl=(1) ???
+fn=(1) sin
+0 100
++2 20
+ob=(2) ???
+fl=(2) ???
+fn=(2) 0x0000000012345678
+0 500
+cob=(3) /venv/lib/python3.11/site-packages/numpy/_core/_multiarray_umath.so
+cfi=(1)
+cfn=(3) add
+calls=3 0
+0 120
+-1 30
+ob=(3)
+fn=(3)
+* 200
+ob=(1)
+fn=(1)
+0 5
+"""
+
+
+@pytest.fixture(scope="module")
+def instructions():  # type: ignore[no-untyped-def]
+    spec = importlib.util.spec_from_file_location("benchmarks_instructions", INSTRUCTIONS_PATH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_parse_callgrind_counts_each_objects_own_instructions(instructions) -> None:  # type: ignore[no-untyped-def]
+    total, per_object = instructions.parse_callgrind(CALLGRIND)
+    assert total == 1000
+    assert per_object == {
+        "/usr/lib/x86_64-linux-gnu/libm.so.6": 125,
+        "???": 530,  # 500 + 30, not the call's 120
+        "/venv/lib/python3.11/site-packages/numpy/_core/_multiarray_umath.so": 200,
+    }
+
+
+def test_parse_callgrind_rejects_a_file_without_totals(instructions) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ValueError, match="summary"):
+        instructions.parse_callgrind("events: Ir\nob=(1) /lib/libm.so.6\n0 5\n")
+
+
+def test_object_groups(instructions) -> None:  # type: ignore[no-untyped-def]
+    group = instructions.object_group
+    assert group("???") == "compiled (numba)"
+    assert group("/venv/lib/python3.11/site-packages/numpy/_core/_multiarray_umath.cpython-311.so") == "numpy"
+    assert group("/usr/lib/x86_64-linux-gnu/libm.so.6") == "libm"
+    assert group("/usr/lib/x86_64-linux-gnu/libc.so.6") == "C library"
+    assert group("/usr/lib/x86_64-linux-gnu/ld-linux-x86-64.so.2") == "C library"
+    assert group("/root/.pyenv/versions/3.11.7/lib/libpython3.11.so.1.0") == "Python"
+    assert group("/root/.pyenv/versions/3.11.7/lib/python3.11/lib-dynload/_bz2.cpython-311.so") == "Python"
+    assert group("/venv/lib/python3.11/site-packages/scipy.libs/libscipy_openblas.so") == "other"
+
+
+def test_per_step_is_the_difference_of_the_runs_over_the_units(instructions) -> None:  # type: ignore[no-untyped-def]
+    short = (1000, {"???": 600, "/usr/lib/libm.so.6": 400})
+    long = (1900, {"???": 1400, "/usr/lib/libm.so.6": 450, "/usr/lib/libc.so.6": 50})
+    figures = instructions.per_step(short, long, 10)
+    assert figures["total"] == 90.0
+    assert figures["compiled (numba)"] == 80.0 and figures["libm"] == 5.0 and figures["C library"] == 5.0
+    assert figures["numpy"] == figures["Python"] == figures["other"] == 0.0
+    assert sum(figures[group] for group in instructions.GROUPS) == figures["total"]
+    with pytest.raises(ValueError, match="units: expected at least 1, got 0"):
+        instructions.per_step(short, long, 0)
+
+
+def test_markdown_reports_the_ratio(instructions) -> None:  # type: ignore[no-untyped-def]
+    side = dict.fromkeys(("total", *instructions.GROUPS), 0.0)
+    record = {
+        "instructions": {"rip": {**side, "total": 540.0}, "cartpole": {**side, "total": 360.0},
+                         "rk4": {**side, "total": 165.0}},
+        "valgrind": "valgrind-3.19.0", "git": "abc1234", "config": {"num_envs": 8192, "steps": 100},
+    }
+    text = instructions.markdown(record)
+    assert "| total | 540 | 360 |" in text
+    assert "1.50x the instructions" in text and "165 instructions per episode" in text
+
+
+def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-untyped-def]
+    instructions, monkeypatch, capsys
+) -> None:
+    monkeypatch.setattr(instructions.shutil, "which", lambda name: None)
+    with pytest.raises(SystemExit):
+        instructions.main([])
+    assert "valgrind: not found on PATH" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        instructions.main(["--steps", "0"])
+    assert "--rk4-steps must be >= 1; got 8192, 0 and 2000" in capsys.readouterr().err
