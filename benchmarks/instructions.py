@@ -191,7 +191,8 @@ def markdown(record: Mapping[str, Any]) -> str:
         "|---|---:|---:|",
     ]
     for group in ("total", *GROUPS):
-        lines.append(f"| {group} | {figures['rip'][group]:.0f} | {figures['cartpole'][group]:.0f} |")
+        rip, cartpole = (round(figures[side][group]) for side in ("rip", "cartpole"))  # round(-0.3) is 0
+        lines.append(f"| {group} | {rip} | {cartpole} |")
     lines += [
         "",
         f"rip_gym / CartPole: {figures['rip']['total'] / figures['cartpole']['total']:.2f}x the instructions. "

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
@@ -111,3 +112,18 @@ def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-
     with pytest.raises(SystemExit):
         instructions.main(["--steps", "0"])
     assert "--rk4-steps must be >= 1; got 8192, 0 and 2000" in capsys.readouterr().err
+
+
+def test_the_recorded_counts_are_the_readmes(instructions) -> None:  # type: ignore[no-untyped-def]
+    """docs/instructions.json is a whole record of the script (its report renders, each side's
+    groups add up to its total) and the README quotes its figures."""
+    root = INSTRUCTIONS_PATH.parent.parent
+    record = json.loads((root / "docs" / "instructions.json").read_text())
+    instructions.markdown(record)
+    for figures in record["instructions"].values():
+        assert sum(figures[group] for group in instructions.GROUPS) == pytest.approx(figures["total"], abs=1e-6)
+    rip, cartpole, rk4 = (round(record["instructions"][side]["total"]) for side in ("rip", "cartpole", "rk4"))
+    readme = " ".join((root / "README.md").read_text().split())
+    assert f"git {record['git']}) ours executes {rip} instructions per env step" in readme
+    assert f"and CartPole's {cartpole} (" in readme
+    assert f"The RK4 loop alone executes {rk4} per episode step" in readme
