@@ -42,9 +42,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-sys.path[:0] = [str(Path(__file__).resolve().parent.parent), str(Path(__file__).resolve().parent)]
-
-from experiments.common import atomic_write_json, git_revision  # noqa: E402
+from experiments.common import atomic_write_json, git_revision
 
 SIDES = ("rip", "cartpole", "rk4")
 GROUPS = ("compiled (numba)", "numpy", "libm", "C library", "Python", "other")
@@ -216,11 +214,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.child is not None:
         run_child(args.child, args.num_envs, args.steps)
         return 0
-    import speed
-
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         parser.error("valgrind: not found on PATH; install it (Debian: apt install valgrind)")
+    import speed  # this script's folder is the first entry of sys.path
     version = subprocess.run([valgrind, "--version"], capture_output=True, text=True, check=False).stdout.strip()
     record = {
         "instructions": measure(args.num_envs, args.steps, args.rk4_steps),
