@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 import warnings
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -17,6 +20,17 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 TRACK_ID = "rip_gym/RIPTrack-v1"
 SWING_UP_ID = "rip_gym/RIPSwingUp-v1"
 ENV_IDS = (TRACK_ID, SWING_UP_ID)
+REPOSITORY = Path(__file__).resolve().parent.parent
+
+
+def load_benchmark(name: str) -> ModuleType:
+    """The script ``benchmarks/<name>.py`` as a module ``benchmarks_<name>`` (the folder holds
+    scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(f"benchmarks_{name}", REPOSITORY / "benchmarks" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture

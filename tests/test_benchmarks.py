@@ -4,24 +4,18 @@ themselves are timings and are not checked."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
+from conftest import REPOSITORY, load_benchmark
 
 from rip_gym import _transition as tr
 from rip_gym.dynamics import _rk4
 
-SPEED_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "speed.py"
-
 
 @pytest.fixture(scope="module")
 def speed():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("benchmarks_speed", SPEED_PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("speed")
 
 
 def test_rk4_columns_step_is_the_models_rk4_step(speed) -> None:  # type: ignore[no-untyped-def]
@@ -129,6 +123,6 @@ def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed) -> 
     written (not edited by hand, nor left behind by a change to the report)."""
     import json
 
-    docs = SPEED_PATH.parent.parent / "docs"
+    docs = REPOSITORY / "docs"
     record = json.loads((docs / "benchmarks.json").read_text())
     assert speed.markdown(record) == (docs / "benchmarks.md").read_text()

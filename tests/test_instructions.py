@@ -3,13 +3,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
-
-INSTRUCTIONS_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "instructions.py"
+from conftest import REPOSITORY, load_benchmark
 
 # Name compression, a relative and a starred position, a call whose inclusive cost must not count as
 # the caller's own, and a callee object named first in a cob= line.
@@ -45,10 +42,7 @@ fn=(1)
 
 @pytest.fixture(scope="module")
 def instructions():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("benchmarks_instructions", INSTRUCTIONS_PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("instructions")
 
 
 def test_parse_callgrind_counts_each_objects_own_instructions(instructions) -> None:  # type: ignore[no-untyped-def]
@@ -117,13 +111,12 @@ def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-
 def test_the_recorded_counts_are_the_readmes(instructions) -> None:  # type: ignore[no-untyped-def]
     """docs/instructions.json is a whole record of the script (its report renders, each side's
     groups add up to its total) and the README quotes its figures."""
-    root = INSTRUCTIONS_PATH.parent.parent
-    record = json.loads((root / "docs" / "instructions.json").read_text())
+    record = json.loads((REPOSITORY / "docs" / "instructions.json").read_text())
     instructions.markdown(record)
     for figures in record["instructions"].values():
         assert sum(figures[group] for group in instructions.GROUPS) == pytest.approx(figures["total"], abs=1e-6)
     rip, cartpole, rk4 = (round(record["instructions"][side]["total"]) for side in ("rip", "cartpole", "rk4"))
-    readme = " ".join((root / "README.md").read_text().split())
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
     assert f"git {record['git']}) ours executes {rip} instructions per env step" in readme
     assert f"and CartPole's {cartpole} (" in readme
     assert f"The RK4 loop alone executes {rk4} per episode step" in readme
