@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import re
 import shutil
 import subprocess
@@ -42,7 +41,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from experiments.common import atomic_write_json, git_revision
+from experiments.common import atomic_write_json
 
 SIDES = ("rip", "cartpole", "rk4")
 GROUPS = ("compiled (numba)", "numpy", "libm", "C library", "Python", "other")
@@ -223,9 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         "instructions": measure(args.num_envs, args.steps, args.rk4_steps),
         "valgrind": version,
         "config": {"num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED},
-        "git": git_revision(),
-        "command": "python benchmarks/instructions.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "machine": {"cpu": speed._cpu_name(), "python": platform.python_version()},
+        **speed.provenance("instructions.py", argv),
     }
     print(markdown(record), end="")
     if args.json is not None:

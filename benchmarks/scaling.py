@@ -24,7 +24,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -33,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import atomic_write_json, git_revision
+from experiments.common import atomic_write_json
 
 SIDES = ("rip", "cartpole")
 DEFAULT_NUM_ENVS = (256, 512, 1024, 2048, 4096, 8192, 16384)
@@ -151,9 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         "figures": summarize(num_envs, times),
         "repeat_ns_per_env": times,
         "config": {"num_envs": num_envs, "repeats": args.repeats, "seconds": args.seconds, "scenario": speed.SCENARIO},
-        "git": git_revision(),
-        "command": "python benchmarks/scaling.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "machine": {"cpu": speed._cpu_name(), "python": platform.python_version(), "numpy": np.__version__},
+        **speed.provenance("scaling.py", argv, numpy=np.__version__),
     }
     print(markdown(record), end="")
     if args.json is not None:

@@ -57,7 +57,7 @@ import numba
 import numpy as np
 
 import rip_gym
-from experiments.common import atomic_write_json, atomic_write_text
+from experiments.common import atomic_write_json, atomic_write_text, git_revision
 from rip_gym import _transition as tr
 from rip_gym.dynamics import _VMAX, _rk4, _sincos
 
@@ -579,16 +579,6 @@ def _ratio_cell(record: dict[str, Any], name: str) -> str:
     return f"{record['ratios'][name]:.2f}x ({min(values):.2f}-{max(values):.2f}x)"
 
 
-def git_revision() -> str:
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-            cwd=Path(__file__).resolve().parent,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def _cpu_name() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -597,6 +587,17 @@ def _cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown CPU"
+
+
+def provenance(script: str, argv: list[str] | None, **machine: Any) -> dict[str, Any]:
+    """What a benchmark record names besides its figures: the git revision, the command of
+    ``benchmarks/<script>`` (``argv``; None: ``sys.argv``'s) and the machine (CPU, Python and
+    ``machine``'s further entries)."""
+    return {
+        "git": git_revision(Path(__file__).resolve().parent),
+        "command": f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "machine": {"cpu": _cpu_name(), "python": platform.python_version(), **machine},
+    }
 
 
 # the RK4 loop counts as waiting on latency when it takes this much longer than its operations
@@ -890,10 +891,8 @@ def main(argv: list[str] | None = None) -> int:
         },
         "targets": TARGETS,
         "config": {key: (str(value) if isinstance(value, Path) else value) for key, value in vars(args).items()},
-        "git": git_revision(),
-        "command": "python benchmarks/speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "machine": {"cpu": _cpu_name(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "gymnasium": gym.__version__, "numba": numba.__version__},
+        **provenance("speed.py", argv, cpus=os.cpu_count(), numpy=np.__version__, gymnasium=gym.__version__,
+                     numba=numba.__version__),
     }
     verdicts = {}
 
