@@ -54,9 +54,15 @@ def export_baseline(revision: str, directory: Path) -> None:
         source.write_text(text)
 
 
+def make(vector_class: Any, num_envs: int) -> Any:
+    """A ``vector_class`` env of ``num_envs`` sub-envs in the ``nominal`` scenario, episodes of up
+    to 20 s (also :class:`SingleAsBatch`, with ``num_envs`` 1)."""
+    return vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+
+
 def warm_env(vector_class: Any, num_envs: int, seed: int) -> tuple[Any, list[np.ndarray]]:
     """A vector env after 1,000 steps of random actions, and its 64 actions."""
-    env = vector_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    env = make(vector_class, num_envs)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = [rng.uniform(-1.0, 1.0, (num_envs, 1)).astype(np.float32) for _ in range(64)]
@@ -96,8 +102,7 @@ def bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
 
 def same_steps(baseline_class: Any, tree_class: Any, num_envs: int, steps: int = 300) -> bool:
     """Whether both envs, reset alike, give bit-equal observations, rewards, flags and states."""
-    baseline = baseline_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
-    tree = tree_class(num_envs=num_envs, max_episode_steps=20_000, scenario="nominal")
+    baseline, tree = make(baseline_class, num_envs), make(tree_class, num_envs)
     same = bit_equal(baseline.reset(seed=5)[0], tree.reset(seed=5)[0])
     rng = np.random.default_rng(1)
     for _ in range(steps):
