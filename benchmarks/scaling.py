@@ -2,8 +2,8 @@
 
 ``benchmarks/speed.py`` measures both vector envs at N = 1024 and 8192, where the ratio of their
 rates falls from above 1 to about 0.6. This script measures them at every ``--num-envs`` N
-(``speed.vector_env_rate``: random actions, episodes ending and resetting at their steady rate,
-the envs interleaved repeat by repeat) and fits each side's median time per env step t(N) [ns] to
+(``speed.vector_env_ratios``: random actions, episodes ending and resetting at their steady rate,
+ours and CartPole's one after the other in each repeat) and fits each side's median time per env step t(N) [ns] to
 
     t(N) = per_call / N + per_env
 
@@ -26,7 +26,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,20 +36,6 @@ from experiments.common import atomic_write_json
 
 SIDES = ("rip", "cartpole")
 DEFAULT_NUM_ENVS = (256, 512, 1024, 2048, 4096, 8192, 16384)
-# how a side's rate is measured: (env id, num_envs, seconds) -> sub-env steps per second
-Rate = Callable[[str, int, float], float]
-
-
-def measure(num_envs: Sequence[int], seconds: float, repeats: int, rate: Rate) -> dict[str, dict[str, list[float]]]:
-    """Per side and N (a string key), the time per env step of each repeat [ns]; every repeat
-    measures every N of both sides, one after the other, so that drifts in the machine's speed
-    hit both alike."""
-    times: dict[str, dict[str, list[float]]] = {side: {str(n): [] for n in num_envs} for side in SIDES}
-    for _ in range(repeats):
-        for n in num_envs:
-            for side in SIDES:
-                times[side][str(n)].append(1e9 / rate(side, n, seconds))
-    return times
 
 
 def fit(num_envs: Sequence[int], ns_per_env: Sequence[float]) -> dict[str, float]:
@@ -138,14 +124,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--repeats must be >= 1 and --seconds > 0; got {args.repeats} and {args.seconds}")
     import speed  # this script's folder is the first entry of sys.path
 
-    environments = {"rip": (speed.ENV_ID, {"scenario": speed.SCENARIO}), "cartpole": ("CartPole-v1", {})}
-
-    def rate(side: str, n: int, seconds: float) -> float:
-        env_id, options = environments[side]
-        return speed.vector_env_rate(env_id, n, seconds, **options)
-
     num_envs = sorted(set(args.num_envs))
-    times = measure(num_envs, args.seconds, args.repeats, rate)
+    rates = {n: speed.vector_env_ratios(n, args.seconds, args.repeats) for n in num_envs}
+    times = {side: {str(n): [1e9 / rate for rate in rates[n][side]] for n in num_envs} for side in SIDES}
     record = {
         "figures": summarize(num_envs, times),
         "repeat_ns_per_env": times,
