@@ -445,12 +445,15 @@ def step_split(num_envs: int) -> dict[str, float]:
     arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
                  raw._noise, raw._disturbances, raw._coefficients, raw._cfg, observations, out)
     states, estimator, episode, commands, noise, disturbances, coefficients, cfg = arguments[:8]
+    applied = np.empty((2, num_envs))
     parts = {
         "transition_ns": lambda: tr.step_batch(*arguments),
         "physics_ns": lambda: tr._advance(
-            states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out
+            states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied
         ),
-        "outputs_ns": lambda: tr._finish_all(states, estimator, episode, commands, cfg, observations, out, ()),
+        "outputs_ns": lambda: tr._finish_all(
+            states, estimator, episode, commands, cfg, applied, observations, out, ()
+        ),
     }
     figures = {name: _best_seconds_per_call(part, len(actions)) / num_envs * 1e9 for name, part in parts.items()}
     return {"step_ns": step, "compiled_call_ns": call, **figures}

@@ -41,6 +41,12 @@ OUT_SIZE = 16
 # Columns of the per-episode bookkeeping: control steps taken, tracking start time t0 (NaN before).
 EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
+# Rows of the (2, N) table the physics hands to the outputs: the terminal voltage [V] and the
+# physics-error flag (1.0 or 0.0), which go to out's OUT_VOLTAGE and OUT_PHYSICS_ERROR columns. The
+# outputs write each row of out whole: the physics writing two of its columns as well made a large
+# batch stream out through the cache twice.
+APPLIED_VOLTAGE, APPLIED_PHYSICS_ERROR = 0, 1
+
 # Rows of the per-episode table (TABLE_SIZE, N) the transition reads (coefficient_table): the 12
 # model coefficients (rip_gym.dynamics._coefficients), then the amplifier's and the encoders' values,
 # one contiguous row each, so that a loop over episodes reads them on the SIMD lanes (a row of the
@@ -156,7 +162,7 @@ def _advance_chunk(
     disturbances: np.ndarray,
     coefficients: np.ndarray,
     cfg: np.ndarray,
-    out: np.ndarray,
+    applied: np.ndarray,
     first: int,
     m: int,
     columns: tuple[np.ndarray, ...],
@@ -175,7 +181,8 @@ def _advance_chunk(
     )
     end = first + m
     states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
-    episode, out = episode[first:end], out[first:end]
+    episode = episode[first:end]
+    applied_voltage, applied_error = applied[APPLIED_VOLTAGE, first:end], applied[APPLIED_PHYSICS_ERROR, first:end]
     voltage_limits = coefficients[TABLE_VOLTAGE_LIMIT, first:end]
     deadbands = coefficients[TABLE_DEADBAND, first:end]
     encoder_counts = coefficients[TABLE_ENCODER_COUNTS, first:end]
@@ -224,8 +231,8 @@ def _advance_chunk(
             states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
             estimator[k, 0], estimator[k, 1] = theta_measured[k], alpha_measured[k]
             estimator[k, 2], estimator[k, 3] = omega_estimate[k], beta_estimate[k]
-        out[k, OUT_VOLTAGE] = volts[k]
-        out[k, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+        applied_voltage[k] = volts[k]
+        applied_error[k] = 0.0 if finite else 1.0
         episode[k, EPISODE_STEPS] += 1.0
 
 
@@ -239,7 +246,7 @@ def _advance(
     disturbances: np.ndarray,
     coefficients: np.ndarray,
     cfg: np.ndarray,
-    out: np.ndarray,
+    applied: np.ndarray,
 ) -> None:
     """The physics of :func:`step_batch`: amplifier, RK4, encoders and velocity filter.
 
@@ -252,8 +259,8 @@ def _advance(
     call) is several times the arithmetic. The scalar loop indexes the arrays itself: written as
     inlined helpers that take the arrays, the same code took about half again as long (numba's
     reference counts of the arrays passed, by all signs). Writes the new state and estimator, the
-    terminal voltage to ``out[:, OUT_VOLTAGE]`` and the physics-error flag to
-    ``out[:, OUT_PHYSICS_ERROR]``.
+    terminal voltage and the physics-error flag to ``applied`` (2, N) (rows ``APPLIED_VOLTAGE``,
+    ``APPLIED_PHYSICS_ERROR``).
     """
     n = states.shape[0]
     if n <= _FEW:
@@ -295,8 +302,8 @@ def _advance(
                 states[i, 0], states[i, 1], states[i, 2], states[i, 3] = th, al, om, be
                 estimator[i, 0], estimator[i, 1] = theta_measured, alpha_measured
                 estimator[i, 2], estimator[i, 3] = omega_estimate, beta_estimate
-            out[i, OUT_VOLTAGE] = volts
-            out[i, OUT_PHYSICS_ERROR] = 0.0 if finite else 1.0
+            applied[APPLIED_VOLTAGE, i] = volts
+            applied[APPLIED_PHYSICS_ERROR, i] = 0.0 if finite else 1.0
             episode[i, EPISODE_STEPS] += 1.0
         return
     size = min(n, _CHUNK)
@@ -305,7 +312,7 @@ def _advance(
                np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
         _advance_chunk(states, estimator, episode, commands, noise, disturbances, coefficients, cfg,
-                       out, first, min(_CHUNK, n - first), columns)
+                       applied, first, min(_CHUNK, n - first), columns)
 
 
 @_jit
@@ -383,19 +390,21 @@ def _output_config(cfg: np.ndarray) -> tuple[float, float, float, float, float, 
 @_inline
 def _store_outputs(
     i: int, states: np.ndarray, estimator: np.ndarray, seen: np.ndarray, episode: np.ndarray,
-    observations: np.ndarray, out: np.ndarray, t0: float, theta_d: float, omega_d: float, accel_d: float,
-    error_theta: float, error_alpha: float, reward: float, terminated: float, sin_seen: float, cos_seen: float,
+    observations: np.ndarray, out: np.ndarray, t0: float, voltage: float, theta_d: float, omega_d: float,
+    accel_d: float, error_theta: float, error_alpha: float, reward: float, terminated: float, failed: float,
+    sin_seen: float, cos_seen: float,
 ) -> None:
-    """Episode ``i``'s tracking start, its row of ``out`` (but the voltage and physics-error columns)
-    and its observation (``seen``: the states or the estimator, whose columns 0, 2, 3 are the
-    observed angle and rates)."""
+    """Episode ``i``'s tracking start, its row of ``out`` and its observation (``seen``: the states
+    or the estimator, whose columns 0, 2, 3 are the observed angle and rates)."""
     episode[i, EPISODE_TRACKING_START] = t0
     out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
     out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]
+    out[i, OUT_VOLTAGE] = voltage
     out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
     out[i, 10], out[i, 11] = error_theta, error_alpha
     out[i, OUT_REWARD] = reward
     out[i, OUT_TERMINATED] = terminated
+    out[i, OUT_PHYSICS_ERROR] = failed
     out[i, OUT_TRACKING_START] = t0
     observations[i, 0] = seen[i, 0]
     observations[i, 1] = sin_seen
@@ -413,6 +422,7 @@ def _finish_chunk(
     episode: np.ndarray,
     commands: np.ndarray,
     cfg: np.ndarray,
+    applied: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
     first: int,
@@ -431,15 +441,16 @@ def _finish_chunk(
     )
     end = first + m
     rows = indices[first:end]
+    voltages, errors = applied[APPLIED_VOLTAGE], applied[APPLIED_PHYSICS_ERROR]
     if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
         states, estimator, episode, commands = states[first:end], estimator[first:end], episode[first:end], commands[first:end]
-        observations, out = observations[first:end], out[first:end]
+        observations, out, voltages, errors = observations[first:end], out[first:end], voltages[first:end], errors[first:end]
     seen = states if state_seen else estimator  # observed angle and rates: columns 0, 2, 3 of either
     for k in range(m):
         i = k if every_episode else rows[k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
-        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], out[i, OUT_PHYSICS_ERROR]
+        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], errors[i]
     # Three loops, not one: an iteration that chains the catch, the phase and its sine and cosine
     # waits on that whole chain before the next can start (benchmarks/speed.py's section on the RK4
     # loop shows the same for the physics).
@@ -457,10 +468,11 @@ def _finish_chunk(
             voltage_penalty, fall_angle, arm_limit,
         )
     for k in range(m):
+        i = k if every_episode else rows[k]
         _store_outputs(
-            k if every_episode else rows[k], states, estimator, seen, episode, observations, out, t0[k],
-            theta_d[k], omega_d[k], accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k],
-            sin_seen[k], cos_seen[k],
+            i, states, estimator, seen, episode, observations, out, t0[k], voltages[i], theta_d[k], omega_d[k],
+            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], sin_seen[k],
+            cos_seen[k],
         )
 
 
@@ -546,6 +558,7 @@ def _finish_episodes(
     episode: np.ndarray,
     commands: np.ndarray,
     cfg: np.ndarray,
+    applied: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
     every_episode: bool,
@@ -553,8 +566,9 @@ def _finish_episodes(
 ) -> None:
     """Catch, reference, errors, reward, termination and observation of the episodes ``indices``
     (every episode, in order, if ``every_episode``) at their current state and time, written to
-    ``episode``, ``out`` and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`);
-    ``out``'s voltage and physics-error columns are read. Batch-first, as :func:`_advance`."""
+    ``episode``, ``out`` (with the voltage and physics-error flag of ``applied``, see
+    :func:`_advance`) and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`).
+    Batch-first, as :func:`_advance`."""
     n = indices.shape[0]
     if n <= _FEW:  # one episode at a time, in scalars, as in _advance
         control_dt, catch_angle, frequency, amplitude, voltage_penalty, fall_angle, arm_limit, state_seen = (
@@ -565,7 +579,7 @@ def _finish_episodes(
             i = k if every_episode else indices[k]
             th, al = states[i, 0], states[i, 1]
             steps, alpha_measured = episode[i, EPISODE_STEPS], estimator[i, 1]
-            failed = out[i, OUT_PHYSICS_ERROR]
+            failed = applied[APPLIED_PHYSICS_ERROR, i]
             time, t0 = _tracking_start(
                 steps, episode[i, EPISODE_TRACKING_START], alpha_measured, control_dt, catch_angle
             )
@@ -576,8 +590,8 @@ def _finish_episodes(
                 fall_angle, arm_limit,
             )
             _store_outputs(
-                i, states, estimator, seen, episode, observations, out, t0, theta_d, omega_d, accel_d,
-                error_theta, error_alpha, reward, terminated, sin_seen, cos_seen,
+                i, states, estimator, seen, episode, observations, out, t0, applied[APPLIED_VOLTAGE, i], theta_d,
+                omega_d, accel_d, error_theta, error_alpha, reward, terminated, failed, sin_seen, cos_seen,
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
@@ -588,8 +602,8 @@ def _finish_episodes(
                np.empty(size), np.empty(size), np.empty(size), np.empty(size))
     for first in range(0, n, _CHUNK):
         m = min(_CHUNK, n - first)
-        _finish_chunk(indices, states, estimator, episode, commands, cfg, observations, out, first, m,
-                      columns, every_episode)
+        _finish_chunk(indices, states, estimator, episode, commands, cfg, applied, observations, out, first,
+                      m, columns, every_episode)
         _write_ends(ends, columns, first, m)
 
 
@@ -601,11 +615,12 @@ def _finish(
     episode: np.ndarray,
     commands: np.ndarray,
     cfg: np.ndarray,
+    applied: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """:func:`_finish_episodes` of the episodes ``indices``."""
-    _finish_episodes(indices, states, estimator, episode, commands, cfg, observations, out, False, ())
+    _finish_episodes(indices, states, estimator, episode, commands, cfg, applied, observations, out, False, ())
 
 
 @_jit
@@ -615,13 +630,14 @@ def _finish_all(
     episode: np.ndarray,
     commands: np.ndarray,
     cfg: np.ndarray,
+    applied: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
     ends: tuple,
 ) -> None:
     """:func:`_finish_episodes` of every episode."""
-    _finish_episodes(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, observations, out,
-                     True, ends)
+    _finish_episodes(np.arange(states.shape[0]), states, estimator, episode, commands, cfg, applied, observations,
+                     out, True, ends)
 
 
 @_jit
@@ -657,8 +673,9 @@ def step_batch(
     A step whose state turns non-finite is not committed: the episode keeps its previous state
     and reports ``physics_error`` (and terminates).
     """
-    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out)
-    _finish_all(states, estimator, episode, commands, cfg, observations, out, ())
+    applied = np.empty((2, states.shape[0]))
+    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied)
+    _finish_all(states, estimator, episode, commands, cfg, applied, observations, out, ())
 
 
 @_jit
@@ -685,9 +702,8 @@ def observe_batch(
         estimator[i, 0] = _encoder(states[i, 0] + sigma * noise[i, 0, 0], counts_per_radian)
         estimator[i, 1] = _encoder(states[i, 1] + sigma * noise[i, 0, 1], counts_per_radian)
         estimator[i, 2], estimator[i, 3] = states[i, 2], states[i, 3]
-        out[i, OUT_VOLTAGE] = 0.0
-        out[i, OUT_PHYSICS_ERROR] = 0.0
-    _finish(indices, states, estimator, episode, np.zeros((states.shape[0], 2)), cfg, observations, out)
+    n = states.shape[0]
+    _finish(indices, states, estimator, episode, np.zeros((n, 2)), cfg, np.zeros((2, n)), observations, out)
 
 
 @_jit
@@ -806,9 +822,10 @@ def step_and_restart(
         return -1
     if draw_starts:
         pcg64_start_states(next_double, generator_states, resetting, start_low, start_span, starts)
-    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, out)
+    applied = np.empty((2, states.shape[0]))
+    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied)
     _finish_all(
-        states, estimator, episode, commands, cfg, observations, out,
+        states, estimator, episode, commands, cfg, applied, observations, out,
         (max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
          physics_error),
     )
