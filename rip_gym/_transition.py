@@ -441,16 +441,19 @@ def _finish_chunk(
     )
     end = first + m
     rows = indices[first:end]
-    voltages, errors = applied[APPLIED_VOLTAGE], applied[APPLIED_PHYSICS_ERROR]
-    if every_episode:  # views of the chunk's rows, indexed from 0, as in _advance_chunk
-        states, estimator, episode, commands = states[first:end], estimator[first:end], episode[first:end], commands[first:end]
-        observations, out, voltages, errors = observations[first:end], out[first:end], voltages[first:end], errors[first:end]
+    # views of the chunk's rows, indexed from 0, as in _advance_chunk
+    commands, voltages, errors = (
+        commands[first:end], applied[APPLIED_VOLTAGE, first:end], applied[APPLIED_PHYSICS_ERROR, first:end]
+    )
+    if every_episode:
+        states, estimator, episode = states[first:end], estimator[first:end], episode[first:end]
+        observations, out = observations[first:end], out[first:end]
     seen = states if state_seen else estimator  # observed angle and rates: columns 0, 2, 3 of either
     for k in range(m):
         i = k if every_episode else rows[k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
-        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[i, 1], errors[i]
+        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[k, 1], errors[k]
     # Three loops, not one: an iteration that chains the catch, the phase and its sine and cosine
     # waits on that whole chain before the next can start (benchmarks/speed.py's section on the RK4
     # loop shows the same for the physics).
@@ -470,7 +473,7 @@ def _finish_chunk(
     for k in range(m):
         i = k if every_episode else rows[k]
         _store_outputs(
-            i, states, estimator, seen, episode, observations, out, t0[k], voltages[i], theta_d[k], omega_d[k],
+            i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], omega_d[k],
             accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], sin_seen[k],
             cos_seen[k],
         )
@@ -568,7 +571,9 @@ def _finish_episodes(
     (every episode, in order, if ``every_episode``) at their current state and time, written to
     ``episode``, ``out`` (with the voltage and physics-error flag of ``applied``, see
     :func:`_advance`) and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`).
-    Batch-first, as :func:`_advance`."""
+    ``commands`` (K, 2) and ``applied`` (2, K) hold the k-th of ``indices`` in their k-th row and
+    column, so that a restart of a few episodes passes a few zeros. Batch-first, as
+    :func:`_advance`."""
     n = indices.shape[0]
     if n <= _FEW:  # one episode at a time, in scalars, as in _advance
         control_dt, catch_angle, frequency, amplitude, voltage_penalty, fall_angle, arm_limit, state_seen = (
@@ -579,18 +584,18 @@ def _finish_episodes(
             i = k if every_episode else indices[k]
             th, al = states[i, 0], states[i, 1]
             steps, alpha_measured = episode[i, EPISODE_STEPS], estimator[i, 1]
-            failed = applied[APPLIED_PHYSICS_ERROR, i]
+            failed = applied[APPLIED_PHYSICS_ERROR, k]
             time, t0 = _tracking_start(
                 steps, episode[i, EPISODE_TRACKING_START], alpha_measured, control_dt, catch_angle
             )
             sin_phase, cos_phase = _sincos(frequency * (time - t0) if not math.isnan(t0) else 0.0)
             sin_seen, cos_seen = _sincos(al if state_seen else alpha_measured)
             theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = _outputs(
-                th, al, t0, commands[i, 1], failed, sin_phase, cos_phase, amplitude, frequency, voltage_penalty,
+                th, al, t0, commands[k, 1], failed, sin_phase, cos_phase, amplitude, frequency, voltage_penalty,
                 fall_angle, arm_limit,
             )
             _store_outputs(
-                i, states, estimator, seen, episode, observations, out, t0, applied[APPLIED_VOLTAGE, i], theta_d,
+                i, states, estimator, seen, episode, observations, out, t0, applied[APPLIED_VOLTAGE, k], theta_d,
                 omega_d, accel_d, error_theta, error_alpha, reward, terminated, failed, sin_seen, cos_seen,
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
@@ -702,8 +707,8 @@ def observe_batch(
         estimator[i, 0] = _encoder(states[i, 0] + sigma * noise[i, 0, 0], counts_per_radian)
         estimator[i, 1] = _encoder(states[i, 1] + sigma * noise[i, 0, 1], counts_per_radian)
         estimator[i, 2], estimator[i, 3] = states[i, 2], states[i, 3]
-    n = states.shape[0]
-    _finish(indices, states, estimator, episode, np.zeros((n, 2)), cfg, np.zeros((2, n)), observations, out)
+    k = indices.shape[0]
+    _finish(indices, states, estimator, episode, np.zeros((k, 2)), cfg, np.zeros((2, k)), observations, out)
 
 
 @_jit
