@@ -3,7 +3,7 @@
 ``benchmarks/speed.py`` measures both vector envs at N = 1024 and 8192, where the ratio of their
 rates falls from above 1 to about 0.6. This script measures them at every ``--num-envs`` N
 (``speed.vector_env_ratios``: random actions, episodes ending and resetting at their steady rate,
-ours and CartPole's one after the other in each repeat) and fits each side's median time per env step t(N) [ns] to
+ours and CartPole's one after the other; each repeat measures every N in turn) and fits each side's median time per env step t(N) [ns] to
 
     t(N) = per_call / N + per_env
 
@@ -125,8 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     import speed  # this script's folder is the first entry of sys.path
 
     num_envs = sorted(set(args.num_envs))
-    rates = {n: speed.vector_env_ratios(n, args.seconds, args.repeats) for n in num_envs}
-    times = {side: {str(n): [1e9 / rate for rate in rates[n][side]] for n in num_envs} for side in SIDES}
+    times: dict[str, dict[str, list[float]]] = {side: {str(n): [] for n in num_envs} for side in SIDES}
+    for _ in range(args.repeats):  # every N in each repeat, so that a slow spell of the host hits them all
+        for n in num_envs:
+            rates = speed.vector_env_ratios(n, args.seconds, 1)
+            for side in SIDES:
+                times[side][str(n)].append(1e9 / rates[side][0])
     record = {
         "figures": summarize(num_envs, times),
         "repeat_ns_per_env": times,

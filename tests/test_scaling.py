@@ -71,11 +71,11 @@ def test_main_rejects_bad_arguments_before_measuring(scaling, capsys) -> None:  
 def test_a_short_run_measures_both_envs_and_writes_its_record(scaling, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     monkeypatch.setitem(sys.modules, "speed", load_benchmark("speed"))
     path = tmp_path / "scaling.json"
-    assert scaling.main(["--num-envs", "16", "4", "--repeats", "1", "--seconds", "0.01", "--json", str(path)]) == 0
+    assert scaling.main(["--num-envs", "16", "4", "--repeats", "2", "--seconds", "0.01", "--json", str(path)]) == 0
     record = json.loads(path.read_text())
     assert record["config"]["num_envs"] == [4, 16]
-    for side in scaling.SIDES:
-        assert all(len(times) == 1 and times[0] > 0.0 for times in record["repeat_ns_per_env"][side].values())
+    for side in scaling.SIDES:  # each repeat measured every N
+        assert all(len(times) == 2 and min(times) > 0.0 for times in record["repeat_ns_per_env"][side].values())
         assert record["figures"]["fits"][side]["per_env_ns"] == pytest.approx(
             scaling.fit([4, 16], [record["figures"]["median_ns_per_env"][side][n] for n in ("4", "16")])["per_env_ns"]
         )
