@@ -126,3 +126,21 @@ def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed) -> 
     docs = REPOSITORY / "docs"
     record = json.loads((docs / "benchmarks.json").read_text())
     assert speed.markdown(record) == (docs / "benchmarks.md").read_text()
+
+
+def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: ignore[no-untyped-def]
+    """The README's Speed table quotes docs/benchmarks.json: its revision, the env ratios with their
+    ranges, and the verdict on each ratio's target."""
+    import json
+
+    record = json.loads((REPOSITORY / "docs" / "benchmarks.json").read_text())
+    readme = (REPOSITORY / "README.md").read_text()
+    assert f"`--repeats {record['config']['repeats']}` at git {record['git']}" in " ".join(readme.split())
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in readme.splitlines() if line.startswith("| ")}
+    quoted = {"single env / `Pendulum-v1`": ("single", speed.TARGETS["single_vs_pendulum"])}
+    for n in record["config"]["num_envs"]:
+        quoted[f"vector env / CartPole vector, N = {n}"] = (f"vector_{n}", speed.TARGETS["vector_vs_cartpole"])
+    for label, (name, target) in quoted.items():
+        row = rows[label]
+        assert f"| {speed._ratio_cell(record, name)} |" in row, row
+        assert row.endswith("**not met** |") == (record["ratios"][name] < target), row
