@@ -645,6 +645,27 @@ def _finish_all(
                      out, True, ends)
 
 
+@_inline
+def _step_episodes(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    noise: np.ndarray,
+    disturbances: np.ndarray,
+    coefficients: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+    ends: tuple,
+) -> None:
+    """:func:`step_batch`, with the step's ends written to ``ends`` (:func:`_write_ends`): the
+    physics, then the outputs, which take its voltage and physics-error flag from a (2, N) table."""
+    applied = np.empty((2, states.shape[0]))
+    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied)
+    _finish_all(states, estimator, episode, commands, cfg, applied, observations, out, ends)
+
+
 @_jit
 def step_batch(
     states: np.ndarray,
@@ -678,9 +699,7 @@ def step_batch(
     A step whose state turns non-finite is not committed: the episode keeps its previous state
     and reports ``physics_error`` (and terminates).
     """
-    applied = np.empty((2, states.shape[0]))
-    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied)
-    _finish_all(states, estimator, episode, commands, cfg, applied, observations, out, ())
+    _step_episodes(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, ())
 
 
 @_jit
@@ -827,10 +846,8 @@ def step_and_restart(
         return -1
     if draw_starts:
         pcg64_start_states(next_double, generator_states, resetting, start_low, start_span, starts)
-    applied = np.empty((2, states.shape[0]))
-    _advance(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied)
-    _finish_all(
-        states, estimator, episode, commands, cfg, applied, observations, out,
+    _step_episodes(
+        states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out,
         (max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
          physics_error),
     )
