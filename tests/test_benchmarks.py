@@ -137,10 +137,11 @@ def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: igno
     readme = (REPOSITORY / "README.md").read_text()
     assert f"`--repeats {record['config']['repeats']}` at git {record['git']}" in " ".join(readme.split())
     rows = {line.split(" | ")[0].lstrip("| "): line for line in readme.splitlines() if line.startswith("| ")}
-    quoted = {"single env / `Pendulum-v1`": ("single", speed.TARGETS["single_vs_pendulum"])}
+    quoted = {"single env / `Pendulum-v1`": "single"}
     for n in record["config"]["num_envs"]:
-        quoted[f"vector env / CartPole vector, N = {n}"] = (f"vector_{n}", speed.TARGETS["vector_vs_cartpole"])
-    for label, (name, target) in quoted.items():
+        quoted[f"vector env / CartPole vector, N = {n}"] = f"vector_{n}"
+    for label, name in quoted.items():
         row = rows[label]
         assert f"| {speed._ratio_cell(record, name)} |" in row, row
-        assert row.endswith("**not met** |") == (record["ratios"][name] < target), row
+        # the record's verdict is keyed by the label without its code marks
+        assert row.endswith("**not met** |") == record["verdicts"][label.replace("`", "")].endswith("NOT MET"), row
