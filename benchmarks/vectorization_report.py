@@ -24,6 +24,27 @@ from pathlib import Path
 REMARK = re.compile(r"remark: (?P<file>[\w.]+):(?P<line>\d+):\d+: (?P<text>.*)")
 
 
+def transition_arguments(num_envs: int = 1024) -> tuple[tuple, tuple]:
+    """Arguments of ``_advance`` and ``_finish_all`` (with the step's ends) for ``num_envs``
+    episodes of a noiseless plant at 1 kHz, one physics step per control step: enough for the
+    chunk loops of both to be compiled."""
+    import numpy as np
+
+    from rip_gym import _transition as tr
+
+    n = num_envs
+    cfg = np.zeros(tr.CFG_SIZE)
+    cfg[tr.CFG_PHYSICS_DT], cfg[tr.CFG_SUBSTEPS], cfg[tr.CFG_DECIMATION] = 1e-3, 1.0, 1.0
+    states, estimator, episode, commands = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2))
+    observations, out = np.zeros((n, tr.OBSERVATION_SIZE), np.float32), np.zeros((n, tr.OUT_SIZE))
+    applied = np.zeros((2, n))
+    ends = (np.inf, 1e-3, np.empty(n), np.empty(n, bool), np.empty(n, bool), np.empty(n, bool), np.empty(n),
+            np.empty(n), np.empty(n, bool))
+    advance = (states, estimator, episode, commands, np.zeros((n, 1, 2)), np.zeros((n, 0, 4)),
+               np.ones((tr.TABLE_SIZE, n)), cfg, applied)
+    return advance, (states, estimator, episode, commands, cfg, applied, observations, out, ends)
+
+
 def compile_with_remarks() -> None:
     """In this process: switch the remarks on, then compile both functions (remarks to stderr)."""
     import llvmlite.binding as llvm
@@ -32,24 +53,16 @@ def compile_with_remarks() -> None:
                    "-pass-remarks-analysis=loop-vectorize"):
         llvm.set_option("", option)
     import numba
-    import numpy as np
 
     from rip_gym import _transition as tr
 
-    n = 1024
-    cfg = np.zeros(tr.CFG_SIZE)
-    cfg[tr.CFG_PHYSICS_DT], cfg[tr.CFG_SUBSTEPS], cfg[tr.CFG_DECIMATION] = 1e-3, 1.0, 1.0
-    states, estimator, episode, commands = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2))
-    observations, out = np.zeros((n, tr.OBSERVATION_SIZE), np.float32), np.zeros((n, tr.OUT_SIZE))
-    ends = (np.inf, 1e-3, np.empty(n), np.empty(n, bool), np.empty(n, bool), np.empty(n, bool), np.empty(n),
-            np.empty(n), np.empty(n, bool))
     advance = numba.njit(debug=True, error_model="numpy")(tr._advance.py_func)
     finish_all = numba.njit(debug=True, error_model="numpy")(tr._finish_all.py_func)
+    advance_arguments, finish_arguments = transition_arguments()
     print("=== _advance", file=sys.stderr, flush=True)
-    advance(states, estimator, episode, commands, np.zeros((n, 1, 2)), np.zeros((n, 0, 4)),
-            np.ones((tr.TABLE_SIZE, n)), cfg, out)
+    advance(*advance_arguments)
     print("=== _finish_all", file=sys.stderr, flush=True)
-    finish_all(states, estimator, episode, commands, cfg, observations, out, ends)
+    finish_all(*finish_arguments)
 
 
 def report(stderr: str) -> dict[str, list[tuple[int, str]]]:
