@@ -192,11 +192,19 @@ def _advance_chunk(
         coefficients[6, first:end], coefficients[7, first:end], coefficients[8, first:end],
         coefficients[9, first:end], coefficients[10, first:end], coefficients[11, first:end],
     )
+    # The rows read as flat arrays (row k at 4 k, 2 k for the commands: a stride the compiler knows),
+    # one loop per array: a loop over all of them, indexing the rows, ran one episode at a time; the
+    # estimator's and the amplifier's loops now run on the SIMD lanes (vectorization_report.py).
+    flat_states, flat_estimator, flat_commands = states.reshape(-1), estimator.reshape(-1), commands.reshape(-1)
     for k in range(m):
-        th[k], al[k], om[k], be[k] = states[k, 0], states[k, 1], states[k, 2], states[k, 3]
-        theta_measured[k], alpha_measured[k] = estimator[k, 0], estimator[k, 1]
-        omega_estimate[k], beta_estimate[k] = estimator[k, 2], estimator[k, 3]
-        volts[k] = _amplifier(commands[k, 0], voltage_limits[k], deadbands[k])
+        th[k], al[k] = flat_states[4 * k], flat_states[4 * k + 1]
+        om[k], be[k] = flat_states[4 * k + 2], flat_states[4 * k + 3]
+    for k in range(m):
+        theta_measured[k], alpha_measured[k] = flat_estimator[4 * k], flat_estimator[4 * k + 1]
+        omega_estimate[k], beta_estimate[k] = flat_estimator[4 * k + 2], flat_estimator[4 * k + 3]
+    for k in range(m):
+        volts[k] = _amplifier(flat_commands[2 * k], voltage_limits[k], deadbands[k])
+    for k in range(m):
         counts_per_radian[k] = encoder_counts[k] / (2.0 * math.pi) if quantize else 0.0
         arm_torque[k] = pendulum_torque[k] = 0.0
     for j in range(decimation):
@@ -687,6 +695,7 @@ def step_batch(
     estimator : (N, 4) [measured theta, measured alpha, omega estimate, beta estimate], updated.
     episode : (N, 2) [control steps taken, tracking start time (NaN before)], updated.
     commands : (N, 2) [commanded voltage V, clipped normalized action (for the penalty)].
+        These four C-contiguous: a large batch reads them as flat arrays.
     noise : (N, decimation, 2) standard normals for the encoder noise of each physics step.
     disturbances : (N, M, 4) impulses [start s, torque N m, duration s, joint index]; each
         physics step gets the pulse's torque averaged over the step (exact angular impulse).
