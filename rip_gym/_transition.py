@@ -193,8 +193,8 @@ def _advance_chunk(
         coefficients[9, first:end], coefficients[10, first:end], coefficients[11, first:end],
     )
     # The rows read as flat arrays (row k at 4 k, 2 k for the commands: a stride the compiler knows),
-    # one loop per array: a loop over all of them, indexing the rows, ran one episode at a time; the
-    # estimator's and the amplifier's loops now run on the SIMD lanes (vectorization_report.py).
+    # one loop per array: a loop over all of them, indexing the rows, ran one episode at a time (the
+    # estimator's and the counts' loops now run on the SIMD lanes: vectorization_report.py).
     flat_states, flat_estimator, flat_commands = states.reshape(-1), estimator.reshape(-1), commands.reshape(-1)
     for k in range(m):
         th[k], al[k] = flat_states[4 * k], flat_states[4 * k + 1]
