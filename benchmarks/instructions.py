@@ -41,7 +41,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from experiments.common import atomic_write_json
 
 SIDES = ("rip", "cartpole", "rk4")
 GROUPS = ("compiled (numba)", "numpy", "libm", "C library", "Python", "other")
@@ -224,10 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         "config": {"num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED},
         **speed.provenance("instructions.py", argv),
     }
-    print(markdown(record), end="")
-    if args.json is not None:
-        atomic_write_json(args.json, record)
-    return 0
+    return speed.publish(record, markdown, args.json)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import atomic_write_json
 
 SIDES = ("rip", "cartpole")
 DEFAULT_NUM_ENVS = (256, 512, 1024, 2048, 4096, 8192, 16384)
@@ -137,10 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         "config": {"num_envs": num_envs, "repeats": args.repeats, "seconds": args.seconds, "scenario": speed.SCENARIO},
         **speed.provenance("scaling.py", argv, numpy=np.__version__),
     }
-    print(markdown(record), end="")
-    if args.json is not None:
-        atomic_write_json(args.json, record)
-    return 0
+    return speed.publish(record, markdown, args.json)
 
 
 if __name__ == "__main__":

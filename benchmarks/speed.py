@@ -49,6 +49,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -601,6 +602,15 @@ def provenance(script: str, argv: list[str] | None, **machine: Any) -> dict[str,
         "command": f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]),
         "machine": {"cpu": _cpu_name(), "python": platform.python_version(), **machine},
     }
+
+
+def publish(record: dict[str, Any], render: Callable[[dict[str, Any]], str], path: Path | None) -> int:
+    """Print ``render(record)`` (a benchmark's report) and, if ``path``, write the record there
+    as JSON, atomically; returns 0, the script's exit status."""
+    print(render(record), end="")
+    if path is not None:
+        atomic_write_json(path, record)
+    return 0
 
 
 # the RK4 loop counts as waiting on latency when it takes this much longer than its operations

@@ -46,12 +46,19 @@ def export_baseline(revision: str, directory: Path) -> None:
             tar.extractall(directory, filter="data")
         else:
             tar.extractall(directory)  # our own repository's archive
-    package = directory / BASELINE_PACKAGE
+    rename_package(directory, BASELINE_PACKAGE)
+
+
+def rename_package(directory: Path, name: str) -> Path:
+    """The copy of ``rip_gym`` in ``directory`` renamed ``name``, its imports of itself included,
+    so that it imports beside the real one; returns its folder."""
+    package = directory / name
     (directory / "rip_gym").rename(package)
     for source in package.rglob("*.py"):
         text = source.read_text()
-        text = re.sub(r"\brip_gym\b(?=[.:\s])", BASELINE_PACKAGE, text)
+        text = re.sub(r"\brip_gym\b(?=[.:\s])", name, text)
         source.write_text(text)
+    return package
 
 
 def make(vector_class: Any, num_envs: int) -> Any:

@@ -1,0 +1,288 @@
+"""Where the compiled transition's time goes: copies of it with one loop left out, timed beside it.
+
+``python benchmarks/ablations.py`` copies this working tree's ``rip_gym`` once per variant (as the
+package ``rip_gym_ablation_<k>``, the way ``vector_step_ab.py`` exports its baseline), each with
+one edit to ``_transition.py``: most make one loop over a chunk's episodes run no iteration, two
+leave columns of ``out`` unwritten. An unchanged copy is the reference. In one process it times
+the transition (``step_batch``), its physics (``_advance``) and its outputs (``_finish_all``) of
+every copy on the same state of N episodes (a native vector env of the ``nominal`` scenario after
+1,000 steps of random actions, as ``speed.py``'s split of the step, with zero commands), in rounds
+that take the copies in turn, so that a slow spell of the host hits them alike; each figure is
+the fastest round's.
+
+What a loop costs is the reference's time less the variant's. That is an estimate, not a
+measurement of the loop alone: a loop that runs no iteration leaves the chunk's columns as it found
+them (what follows then computes on other values), and the compiler may drop work whose only reader
+was that loop. Compiling the copies takes about half a minute each; a run with every variant about
+ten minutes.
+
+Usage::
+
+    python benchmarks/ablations.py [--num-envs 8192] [--rounds 15] [--calls 100]
+        [--variants RK4 store ...] [--json docs/ablations.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+REPOSITORY = Path(__file__).resolve().parent.parent
+TRANSITION = "_transition.py"
+PARTS = ("physics", "outputs", "transition")
+REFERENCE = "none (unchanged)"
+_LOOP = "for k in range(m):"
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One edit of ``rip_gym/_transition.py``: ``anchor``, found exactly once, replaced by
+    ``replacement``.
+
+    Attributes
+    ----------
+    name : str
+        What the variant leaves out.
+    part : str
+        The part of the transition the edit is in: ``"physics"`` or ``"outputs"``.
+    anchor : str
+        Text of the module, indentation included.
+    replacement : str
+        What takes its place.
+    """
+
+    name: str
+    part: str
+    anchor: str
+    replacement: str
+
+    def apply(self, source: str) -> str:
+        """``source`` with the edit; ValueError if the anchor is not found exactly once."""
+        found = source.count(self.anchor)
+        if found != 1:
+            raise ValueError(
+                f"variant {self.name!r}: expected its anchor once in {TRANSITION}, found it {found} times "
+                f"(anchor: {self.anchor!r})"
+            )
+        return source.replace(self.anchor, self.replacement)
+
+
+def loop_left_out(name: str, part: str, anchor: str) -> Variant:
+    """The variant whose loop, ``anchor`` (its ``for k in range(m):`` line and the start of its
+    body), runs no iteration."""
+    if _LOOP not in anchor.splitlines()[0]:
+        raise ValueError(f"anchor: expected its first line to hold {_LOOP!r}, got {anchor.splitlines()[0]!r}")
+    return Variant(name, part, anchor, anchor.replace(_LOOP, "for k in range(0):", 1))
+
+
+VARIANTS = (
+    loop_left_out("state load", "physics", "    for k in range(m):\n        th[k], al[k] = flat_states[4 * k]"),
+    loop_left_out(
+        "estimator load", "physics",
+        "    for k in range(m):\n        theta_measured[k], alpha_measured[k] = flat_estimator[4 * k]",
+    ),
+    loop_left_out("amplifier", "physics", "    for k in range(m):\n        volts[k] = _amplifier("),
+    loop_left_out("encoder counts", "physics", "    for k in range(m):\n        counts_per_radian[k] = "),
+    loop_left_out("RK4", "physics", "            for k in range(m):\n                c = ("),
+    loop_left_out(
+        "encoders and filter (noiseless)", "physics",
+        "            for k in range(m):\n                _sample(k, th[k], al[k], counts_per_radian,",
+    ),
+    loop_left_out("commit", "physics", "    for k in range(m):\n        finite = _all_finite("),
+    loop_left_out(
+        "load", "outputs",
+        "    for k in range(m):\n        i = k if every_episode else rows[k]\n        th[k], al[k] = states[i, 0]",
+    ),
+    loop_left_out("catch and phase", "outputs", "    for k in range(m):\n        time, start = _tracking_start("),
+    loop_left_out(
+        "reference sine and cosine", "outputs", "    for k in range(m):\n        sin_phase[k], cos_phase[k] = _sincos("
+    ),
+    loop_left_out(
+        "observed angle's sine and cosine", "outputs",
+        "    for k in range(m):\n        sin_seen[k], cos_seen[k] = _sincos(",
+    ),
+    loop_left_out(
+        "reference, errors, reward, termination", "outputs",
+        "    for k in range(m):\n        theta_d[k], omega_d[k], accel_d[k], error_theta[k]",
+    ),
+    loop_left_out(
+        "store", "outputs", "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs("
+    ),
+    Variant(
+        "out's state and measurement columns", "outputs",
+        "    out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]\n"
+        "    out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]\n",
+        "",
+    ),
+    Variant(
+        "out's reward, termination, physics-error and tracking-start columns", "outputs",
+        "    out[i, OUT_REWARD] = reward\n    out[i, OUT_TERMINATED] = terminated\n"
+        "    out[i, OUT_PHYSICS_ERROR] = failed\n    out[i, OUT_TRACKING_START] = t0\n",
+        "",
+    ),
+)
+
+
+def select(names: Sequence[str] | None) -> list[Variant]:
+    """The variants named (all if None); ValueError naming an unknown one and the known."""
+    if names is None:
+        return list(VARIANTS)
+    known = {variant.name: variant for variant in VARIANTS}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"variants: expected names among {sorted(known)}, got unknown {unknown}")
+    return [known[name] for name in names]
+
+
+def export_variant(variant: Variant | None, directory: Path, package: str) -> Path:
+    """This working tree's ``rip_gym`` with ``variant``'s edit (none: unchanged) as the package
+    ``package`` under ``directory``; returns its folder."""
+    import vector_step_ab  # this script's folder is the first entry of sys.path
+
+    shutil.copytree(REPOSITORY / "rip_gym", directory / "rip_gym",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    if variant is not None:
+        module = directory / "rip_gym" / TRANSITION
+        module.write_text(variant.apply(module.read_text()))
+    return vector_step_ab.rename_package(directory, package)
+
+
+def warm_state(num_envs: int) -> dict[str, np.ndarray]:
+    """The inputs of ``step_batch`` at the state of a warm vector env (``speed._warm_vector_env``:
+    ``nominal``, 1,000 steps of random actions), with zero commands."""
+    import speed
+
+    envs, _ = speed._warm_vector_env(speed.ENV_ID, num_envs, scenario=speed.SCENARIO)
+    raw = envs.unwrapped
+    return {
+        "states": raw._states.copy(), "estimator": raw._estimator.copy(), "episode": raw._episode.copy(),
+        "commands": np.zeros((num_envs, 2)), "noise": raw._noise.copy(), "disturbances": raw._disturbances.copy(),
+        "coefficients": raw._coefficients.copy(), "cfg": raw._cfg.copy(),
+    }
+
+
+class Subject:
+    """One copy of the transition with its own arrays, restored to the warm state before each
+    timed run."""
+
+    def __init__(self, transition: ModuleType, state: dict[str, np.ndarray]) -> None:
+        self.transition, self.state = transition, state
+        n = state["states"].shape[0]
+        self.arrays = {name: value.copy() for name, value in state.items()}
+        self.observations = np.empty((n, transition.OBSERVATION_SIZE), np.float32)
+        self.out = np.empty((n, transition.OUT_SIZE))
+        self.applied = np.empty((2, n))
+
+    def restore(self) -> None:
+        for name in ("states", "estimator", "episode"):
+            np.copyto(self.arrays[name], self.state[name])
+
+    def call(self, part: str) -> Callable[[], None]:
+        """The call that runs ``part`` of the transition once."""
+        a, tr = self.arrays, self.transition
+        physics = (a["states"], a["estimator"], a["episode"], a["commands"], a["noise"], a["disturbances"],
+                   a["coefficients"], a["cfg"])
+        if part == "physics":
+            return lambda: tr._advance(*physics, self.applied)
+        if part == "outputs":
+            return lambda: tr._finish_all(a["states"], a["estimator"], a["episode"], a["commands"], a["cfg"],
+                                          self.applied, self.observations, self.out, ())
+        if part == "transition":
+            return lambda: tr.step_batch(*physics, self.observations, self.out)
+        raise ValueError(f"part: expected one of {PARTS}, got {part!r}")
+
+
+def time_subjects(subjects: dict[str, Subject], calls: int, rounds: int) -> dict[str, dict[str, float]]:
+    """The fastest round's time per env step [ns] of each part of each subject: in every round each
+    subject in turn, each part from the warm state."""
+    best = {name: dict.fromkeys(PARTS, math.inf) for name in subjects}
+    for _ in range(rounds):
+        for name, subject in subjects.items():
+            for part in PARTS:
+                call = subject.call(part)
+                subject.restore()
+                start = time.perf_counter()
+                for _ in range(calls):
+                    call()
+                seconds = (time.perf_counter() - start) / calls
+                best[name][part] = min(best[name][part], seconds / subject.arrays["states"].shape[0] * 1e9)
+    return best
+
+
+def markdown(record: dict[str, Any]) -> str:
+    """The record's table: each variant's times and what leaving its loop out saved."""
+    figures, parts = record["figures"], record["parts"]
+    reference = figures[REFERENCE]
+    config = record["config"]
+    lines = [
+        f"Transition of N = {config['num_envs']} episodes (`{config['scenario']}`), ns per env step, fastest of "
+        f"{config['rounds']} rounds of {config['calls']} calls (git {record['git']}):",
+        "",
+        "| left out | in | physics | outputs | transition | saved (its part) | saved (transition) |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, times in figures.items():
+        part = parts.get(name)
+        saved_part = "" if part is None else f"{reference[part] - times[part]:.1f}"
+        saved = "" if part is None else f"{reference['transition'] - times['transition']:.1f}"
+        lines.append(
+            f"| {name} | {part or ''} | {times['physics']:.1f} | {times['outputs']:.1f} | {times['transition']:.1f} "
+            f"| {saved_part} | {saved} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--num-envs", type=int, default=8192, help="episodes N")
+    parser.add_argument("--rounds", type=int, default=15, help="rounds over every copy (the fastest counts)")
+    parser.add_argument("--calls", type=int, default=100, help="calls per timed run")
+    parser.add_argument("--variants", nargs="+", default=None, help="only these (names as in VARIANTS)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the record here")
+    args = parser.parse_args(argv)
+    if args.num_envs < 1 or args.rounds < 1 or args.calls < 1:
+        parser.error(f"--num-envs, --rounds and --calls must be >= 1; got {args.num_envs}, {args.rounds}, {args.calls}")
+    try:
+        variants = select(args.variants)
+    except ValueError as error:
+        parser.error(str(error))
+    sys.path.insert(0, str(REPOSITORY))
+    import speed
+
+    state = warm_state(args.num_envs)
+    subjects: dict[str, Subject] = {}
+    with tempfile.TemporaryDirectory() as directory:
+        for k, variant in enumerate([None, *variants]):
+            package = f"rip_gym_ablation_{k}"
+            export_variant(variant, Path(directory) / package, package)
+            sys.path.insert(0, str(Path(directory) / package))
+            name = REFERENCE if variant is None else variant.name
+            print(f"compiling: {name}", file=sys.stderr, flush=True)
+            subject = Subject(importlib.import_module(f"{package}._transition"), state)
+            for part in PARTS:
+                subject.call(part)()
+            subjects[name] = subject
+        figures = time_subjects(subjects, args.calls, args.rounds)
+    record = {
+        "figures": figures,
+        "parts": {variant.name: variant.part for variant in variants},
+        "config": {"num_envs": args.num_envs, "rounds": args.rounds, "calls": args.calls, "scenario": speed.SCENARIO},
+        **speed.provenance("ablations.py", argv, numpy=np.__version__),
+    }
+    return speed.publish(record, markdown, args.json)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""Tests of ``benchmarks/ablations.py`` without compiling its copies (about 20 s each): every
+variant's edit still fits ``rip_gym/_transition.py`` as it is and changes only what it names, the
+copies are renamed packages, bad names and anchors are refused, and the timing and report run on
+the cached transition itself."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+from conftest import REPOSITORY, load_benchmark
+
+from rip_gym import _transition as tr
+
+SOURCE = (REPOSITORY / "rip_gym" / "_transition.py").read_text()
+
+
+@pytest.fixture(scope="module")
+def ablations():  # type: ignore[no-untyped-def]
+    return load_benchmark("ablations")
+
+
+def _changed_lines(before: str, after: str) -> list[tuple[str, str]]:
+    return [(a, b) for a, b in zip(before.splitlines(), after.splitlines()) if a != b]
+
+
+def test_every_loop_variant_makes_one_chunk_loop_run_no_iteration(ablations) -> None:  # type: ignore[no-untyped-def]
+    loops = [variant for variant in ablations.VARIANTS if variant.replacement]
+    assert len(loops) == 13 and len({variant.name for variant in ablations.VARIANTS}) == len(ablations.VARIANTS)
+    for variant in loops:
+        edited = variant.apply(SOURCE)
+        compile(edited, "_transition.py", "exec")
+        changed = _changed_lines(SOURCE, edited)
+        assert len(changed) == 1, variant.name
+        before, after = changed[0]
+        assert before.strip() == "for k in range(m):" and after == before.replace("range(m)", "range(0)")
+
+
+def test_the_column_variants_leave_only_their_columns_of_out_unwritten(ablations) -> None:  # type: ignore[no-untyped-def]
+    removed = {}
+    for variant in ablations.VARIANTS:
+        if not variant.replacement:
+            edited = variant.apply(SOURCE)
+            compile(edited, "_transition.py", "exec")
+            assert len(edited.splitlines()) < len(SOURCE.splitlines())
+            removed[variant.name] = [line.split("=")[0].strip() for line in variant.anchor.splitlines()]
+    assert removed == {
+        "out's state and measurement columns": ["out[i, 0], out[i, 1], out[i, 2], out[i, 3]", "out[i, 4], out[i, 5]"],
+        "out's reward, termination, physics-error and tracking-start columns": [
+            "out[i, OUT_REWARD]", "out[i, OUT_TERMINATED]", "out[i, OUT_PHYSICS_ERROR]", "out[i, OUT_TRACKING_START]",
+        ],
+    }
+    assert tr.OUT_SIZE == 16  # the other 10 columns stay written
+
+
+def test_an_anchor_found_other_than_once_is_refused_with_the_variants_name(ablations) -> None:  # type: ignore[no-untyped-def]
+    variant = ablations.loop_left_out("RK4", "physics", "            for k in range(m):\n                c = (")
+    with pytest.raises(ValueError, match="variant 'RK4': expected its anchor once in _transition.py, found it 0"):
+        variant.apply("def f():\n    pass\n")
+    with pytest.raises(ValueError, match="found it 2 times"):
+        variant.apply(variant.anchor + variant.anchor)
+    with pytest.raises(ValueError, match=r"anchor: expected its first line to hold 'for k in range\(m\):'"):
+        ablations.loop_left_out("x", "physics", "    for i in range(n):\n")
+
+
+def test_select_names_the_unknown_variants(ablations) -> None:  # type: ignore[no-untyped-def]
+    assert [variant.name for variant in ablations.select(["store", "RK4"])] == ["store", "RK4"]
+    assert ablations.select(None) == list(ablations.VARIANTS)
+    with pytest.raises(ValueError, match=r"variants: expected names among .*got unknown \['rk4'\]"):
+        ablations.select(["RK4", "rk4"])
+
+
+def test_main_rejects_bad_arguments_before_measuring(ablations, capsys) -> None:  # type: ignore[no-untyped-def]
+    for argv, message in [
+        (["--rounds", "0"], "--num-envs, --rounds and --calls must be >= 1; got 8192, 0, 100"),
+        (["--variants", "nothing"], "got unknown ['nothing']"),
+    ]:
+        with pytest.raises(SystemExit):
+            ablations.main(argv)
+        assert message in capsys.readouterr().err
+
+
+def test_a_copy_is_this_trees_package_renamed_with_its_edit(ablations, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setitem(sys.modules, "vector_step_ab", load_benchmark("vector_step_ab"))
+    variant = ablations.select(["store"])[0]
+    package = ablations.export_variant(variant, tmp_path, "rip_gym_ablation_1")
+    assert package == tmp_path / "rip_gym_ablation_1" and not (tmp_path / "rip_gym").exists()
+    assert sorted(path.name for path in package.glob("*.py")) == sorted(
+        path.name for path in (REPOSITORY / "rip_gym").glob("*.py")
+    )
+    transition = (package / "_transition.py").read_text()
+    assert "    for k in range(0):\n        i = k if every_episode else rows[k]\n        _store_outputs(" in transition
+    assert "from rip_gym_ablation_1.dynamics import" in transition and "from rip_gym." not in transition
+    assert not list(package.rglob("*.nbi"))  # the copy compiles afresh, from its own source
+
+
+def test_timing_and_report_on_the_transition_itself(ablations) -> None:  # type: ignore[no-untyped-def]
+    """Each part of the cached transition, run from the restored warm state, does what it names
+    (a chunked batch: more than ``_FEW`` episodes); the report's savings are the reference's time
+    less the variant's."""
+    n = tr._FEW + 5
+    rng = np.random.default_rng(0)
+    state = {
+        "states": rng.normal(0.0, 0.1, (n, 4)), "estimator": np.zeros((n, 4)), "episode": np.zeros((n, 2)),
+        "commands": np.zeros((n, 2)), "noise": np.zeros((n, 1, 2)), "disturbances": np.zeros((n, 0, 4)),
+        "coefficients": np.ones((tr.TABLE_SIZE, n)), "cfg": np.zeros(tr.CFG_SIZE),
+    }
+    state["cfg"][[tr.CFG_PHYSICS_DT, tr.CFG_SUBSTEPS, tr.CFG_DECIMATION]] = 1e-3, 1.0, 1.0
+    subject = ablations.Subject(tr, state)
+    subject.call("physics")()
+    assert subject.arrays["episode"][:, tr.EPISODE_STEPS].tolist() == [1.0] * n
+    assert not np.array_equal(subject.arrays["states"], state["states"])
+    subject.out[:] = np.nan
+    subject.call("outputs")()
+    np.testing.assert_array_equal(subject.out[:, tr.OUT_STATE], subject.arrays["states"])
+    subject.restore()
+    np.testing.assert_array_equal(subject.arrays["states"], state["states"])
+    assert state["episode"][:, tr.EPISODE_STEPS].tolist() == [0.0] * n  # the warm state itself untouched
+
+    with pytest.raises(ValueError, match=r"part: expected one of \('physics', 'outputs', 'transition'\), got 'rk4'"):
+        subject.call("rk4")
+    figures = ablations.time_subjects({ablations.REFERENCE: subject}, calls=2, rounds=2)
+    assert list(figures[ablations.REFERENCE]) == list(ablations.PARTS)
+    assert all(0.0 < value < math.inf for value in figures[ablations.REFERENCE].values())
+    record = {
+        "figures": {ablations.REFERENCE: {"physics": 30.0, "outputs": 18.0, "transition": 48.0},
+                    "store": {"physics": 30.5, "outputs": 10.0, "transition": 40.5}},
+        "parts": {"store": "outputs"},
+        "config": {"num_envs": 8192, "rounds": 15, "calls": 100, "scenario": "nominal"},
+        "git": "abc1234",
+    }
+    report = ablations.markdown(json.loads(json.dumps(record)))
+    assert "fastest of 15 rounds of 100 calls (git abc1234)" in report
+    assert "| store | outputs | 30.5 | 10.0 | 40.5 | 8.0 | 7.5 |" in report
