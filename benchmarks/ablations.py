@@ -206,10 +206,13 @@ class Subject:
 
 def time_subjects(subjects: dict[str, Subject], calls: int, rounds: int) -> dict[str, dict[str, float]]:
     """The fastest round's time per env step [ns] of each part of each subject: in every round each
-    subject in turn, each part from the warm state."""
+    subject in turn, each part from the warm state, round r starting with the r-th subject (so that
+    none is always first, or always after the same one)."""
     best = {name: dict.fromkeys(PARTS, math.inf) for name in subjects}
-    for _ in range(rounds):
-        for name, subject in subjects.items():
+    names = list(subjects)
+    for r in range(rounds):
+        for name in names[r % len(names):] + names[: r % len(names)]:
+            subject = subjects[name]
             for part in PARTS:
                 call = subject.call(part)
                 subject.restore()
@@ -219,6 +222,18 @@ def time_subjects(subjects: dict[str, Subject], calls: int, rounds: int) -> dict
                 seconds = (time.perf_counter() - start) / calls
                 best[name][part] = min(best[name][part], seconds / subject.arrays["states"].shape[0] * 1e9)
     return best
+
+
+def untouched_spread(record: dict[str, Any]) -> dict[str, tuple[float, float]]:
+    """For the physics and the outputs, the lowest and highest time of that part among the
+    variants whose edit is in the other one, which leaves it as it is: the run's noise, to set
+    beside the reference's time of it (parts without such variants are left out)."""
+    spread = {}
+    for part in ("physics", "outputs"):
+        times = [record["figures"][name][part] for name, edited in record["parts"].items() if edited != part]
+        if times:
+            spread[part] = (min(times), max(times))
+    return spread
 
 
 def markdown(record: dict[str, Any]) -> str:
@@ -241,6 +256,14 @@ def markdown(record: dict[str, Any]) -> str:
             f"| {name} | {part or ''} | {times['physics']:.1f} | {times['outputs']:.1f} | {times['transition']:.1f} "
             f"| {saved_part} | {saved} |"
         )
+    other = {"physics": "outputs", "outputs": "physics"}
+    noise = [
+        f"the {part} of the variants that change the {other[part]} took {low:.1f}-{high:.1f} ns against the "
+        f"reference's {reference[part]:.1f}"
+        for part, (low, high) in untouched_spread(record).items()
+    ]
+    if noise:
+        lines += ["", "The run's noise: " + "; ".join(noise) + "."]
     return "\n".join(lines) + "\n"
 
 

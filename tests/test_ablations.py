@@ -135,3 +135,6 @@ def test_timing_and_report_on_the_transition_itself(ablations) -> None:  # type:
     report = ablations.markdown(json.loads(json.dumps(record)))
     assert "fastest of 15 rounds of 100 calls (git abc1234)" in report
     assert "| store | outputs | 30.5 | 10.0 | 40.5 | 8.0 | 7.5 |" in report
+    assert "The run's noise: the physics of the variants that change the outputs took 30.5-30.5 ns against the " \
+           "reference's 30.0." in report
+    assert ablations.untouched_spread(record) == {"physics": (30.5, 30.5)}
