@@ -224,6 +224,13 @@ def time_subjects(subjects: dict[str, Subject], calls: int, rounds: int) -> dict
     return best
 
 
+def savings(record: dict[str, Any], part: str = "transition") -> dict[str, float]:
+    """What each variant saved [ns per env step]: the reference's time of ``part`` less the
+    variant's."""
+    figures = record["figures"]
+    return {name: figures[REFERENCE][part] - figures[name][part] for name in record["parts"]}
+
+
 def untouched_spread(record: dict[str, Any]) -> dict[str, tuple[float, float]]:
     """For the physics and the outputs, the lowest and highest time of that part among the
     variants whose edit is in the other one, which leaves it as it is: the run's noise, to set
@@ -248,10 +255,11 @@ def markdown(record: dict[str, Any]) -> str:
         "| left out | in | physics | outputs | transition | saved (its part) | saved (transition) |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
+    saved_transition = savings(record)
     for name, times in figures.items():
         part = parts.get(name)
         saved_part = "" if part is None else f"{reference[part] - times[part]:.1f}"
-        saved = "" if part is None else f"{reference['transition'] - times['transition']:.1f}"
+        saved = "" if part is None else f"{saved_transition[name]:.1f}"
         lines.append(
             f"| {name} | {part or ''} | {times['physics']:.1f} | {times['outputs']:.1f} | {times['transition']:.1f} "
             f"| {saved_part} | {saved} |"
