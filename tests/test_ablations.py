@@ -138,3 +138,33 @@ def test_timing_and_report_on_the_transition_itself(ablations) -> None:  # type:
     assert "The run's noise: the physics of the variants that change the outputs took 30.5-30.5 ns against the " \
            "reference's 30.0." in report
     assert ablations.untouched_spread(record) == {"physics": (30.5, 30.5)}
+
+
+def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ignore[no-untyped-def]
+    """docs/ablations.json is a whole record of the script (its report renders, every variant of
+    the script in it) and the README quotes its savings and its noise."""
+    record = json.loads((REPOSITORY / "docs" / "ablations.json").read_text())
+    assert list(record["parts"]) == [variant.name for variant in ablations.VARIANTS]
+    report = ablations.markdown(record)
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
+    saved = ablations.savings(record)
+    assert f"(docs/ablations.json), git {record['git']})" in readme
+    assert record["config"]["num_envs"] == 8192 and f"rounds of {record['config']['calls']} calls" in report
+    reference = record["figures"][ablations.REFERENCE]["transition"]
+    quoted = (
+        f"Of the transition's {reference:.1f} ns per env step, leaving out the RK4 loop saves {saved['RK4']:.1f} ns, "
+        f"the outputs' store loop {saved['store']:.1f}, the physics' commit loop {saved['commit']:.1f} and the "
+        f"outputs' load loop {saved['load']:.1f}; none of the other nine loops saves more than"
+    )
+    assert quoted in readme, quoted
+    loops = [variant.name for variant in ablations.VARIANTS if variant.replacement]
+    others = [saved[name] for name in loops if name not in ("RK4", "store", "commit", "load")]
+    assert len(others) == 9 and f"saves more than {max(others):.1f}." in readme
+    assert max(others) < min(saved[name] for name in ("RK4", "store", "commit", "load"))
+    columns = [variant.name for variant in ablations.VARIANTS if not variant.replacement]
+    assert (f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and "
+            f"tracking-start columns") in readme
+    assert f"of their own) {saved[columns[1]]:.1f} ns: within the run's noise of about 1 ns" in readme
+    spread = ablations.untouched_spread(record)
+    assert max(high - low for low, high in spread.values()) <= 1.25  # "about 1 ns"
+    assert all(abs(saved[name]) <= 1.25 for name in columns)
