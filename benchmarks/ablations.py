@@ -3,7 +3,8 @@
 ``python benchmarks/ablations.py`` copies this working tree's ``rip_gym`` once per variant (as the
 package ``rip_gym_ablation_<k>``, the way ``vector_step_ab.py`` exports its baseline), each with
 one edit to ``_transition.py``: most make one loop over a chunk's episodes run no iteration, two
-leave columns of ``out`` unwritten. An unchanged copy is the reference. In one process it times
+leave columns of ``out`` unwritten, three set another number of episodes per chunk. An unchanged
+copy is the reference. In one process it times
 the transition (``step_batch``), its physics (``_advance``) and its outputs (``_finish_all``) of
 every copy on the same state of N episodes (a native vector env of the ``nominal`` scenario after
 1,000 steps of random actions, as ``speed.py``'s split of the step, with zero commands), in rounds
@@ -44,6 +45,7 @@ TRANSITION = "_transition.py"
 PARTS = ("physics", "outputs", "transition")
 REFERENCE = "none (unchanged)"
 _LOOP = "for k in range(m):"
+_CHUNK_LINE = "_CHUNK = {}  # episodes per chunk of the batch-first loops"
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,8 @@ class Variant:
     name : str
         What the variant leaves out.
     part : str
-        The part of the transition the edit is in: ``"physics"`` or ``"outputs"``.
+        The part of the transition the edit is in: ``"physics"``, ``"outputs"`` or, for an edit
+        of both, ``"transition"``.
     anchor : str
         Text of the module, indentation included.
     replacement : str
@@ -131,6 +134,10 @@ VARIANTS = (
         "    out[i, OUT_REWARD] = reward\n    out[i, OUT_TERMINATED] = terminated\n"
         "    out[i, OUT_PHYSICS_ERROR] = failed\n    out[i, OUT_TRACKING_START] = t0\n",
         "",
+    ),
+    *(
+        Variant(f"chunks of {size} episodes, not 512", "transition", _CHUNK_LINE.format(512), _CHUNK_LINE.format(size))
+        for size in (128, 256, 1024)
     ),
 )
 
@@ -236,8 +243,8 @@ def untouched_spread(record: dict[str, Any]) -> dict[str, tuple[float, float]]:
     variants whose edit is in the other one, which leaves it as it is: the run's noise, to set
     beside the reference's time of it (parts without such variants are left out)."""
     spread = {}
-    for part in ("physics", "outputs"):
-        times = [record["figures"][name][part] for name, edited in record["parts"].items() if edited != part]
+    for part, other in (("physics", "outputs"), ("outputs", "physics")):
+        times = [record["figures"][name][part] for name, edited in record["parts"].items() if edited == other]
         if times:
             spread[part] = (min(times), max(times))
     return spread
@@ -252,7 +259,8 @@ def markdown(record: dict[str, Any]) -> str:
         f"Transition of N = {config['num_envs']} episodes (`{config['scenario']}`), ns per env step, fastest of "
         f"{config['rounds']} rounds of {config['calls']} calls (git {record['git']}):",
         "",
-        "| left out | in | physics | outputs | transition | saved (its part) | saved (transition) |",
+        "| variant (left out, or changed) | in | physics | outputs | transition | saved (its part) "
+        "| saved (transition) |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
     saved_transition = savings(record)

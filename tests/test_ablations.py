@@ -27,9 +27,18 @@ def _changed_lines(before: str, after: str) -> list[tuple[str, str]]:
     return [(a, b) for a, b in zip(before.splitlines(), after.splitlines()) if a != b]
 
 
+def _loops(ablations) -> list:  # type: ignore[no-untyped-def]
+    return [variant for variant in ablations.VARIANTS if "range(0)" in variant.replacement]
+
+
+def _columns(ablations) -> list:  # type: ignore[no-untyped-def]
+    return [variant for variant in ablations.VARIANTS if not variant.replacement]
+
+
 def test_every_loop_variant_makes_one_chunk_loop_run_no_iteration(ablations) -> None:  # type: ignore[no-untyped-def]
-    loops = [variant for variant in ablations.VARIANTS if variant.replacement]
+    loops = _loops(ablations)
     assert len(loops) == 13 and len({variant.name for variant in ablations.VARIANTS}) == len(ablations.VARIANTS)
+    assert {variant.part for variant in loops} == {"physics", "outputs"}
     for variant in loops:
         edited = variant.apply(SOURCE)
         compile(edited, "_transition.py", "exec")
@@ -41,12 +50,11 @@ def test_every_loop_variant_makes_one_chunk_loop_run_no_iteration(ablations) -> 
 
 def test_the_column_variants_leave_only_their_columns_of_out_unwritten(ablations) -> None:  # type: ignore[no-untyped-def]
     removed = {}
-    for variant in ablations.VARIANTS:
-        if not variant.replacement:
-            edited = variant.apply(SOURCE)
-            compile(edited, "_transition.py", "exec")
-            assert len(edited.splitlines()) < len(SOURCE.splitlines())
-            removed[variant.name] = [line.split("=")[0].strip() for line in variant.anchor.splitlines()]
+    for variant in _columns(ablations):
+        edited = variant.apply(SOURCE)
+        compile(edited, "_transition.py", "exec")
+        assert len(edited.splitlines()) < len(SOURCE.splitlines())
+        removed[variant.name] = [line.split("=")[0].strip() for line in variant.anchor.splitlines()]
     assert removed == {
         "out's state and measurement columns": ["out[i, 0], out[i, 1], out[i, 2], out[i, 3]", "out[i, 4], out[i, 5]"],
         "out's reward, termination, physics-error and tracking-start columns": [
@@ -54,6 +62,19 @@ def test_the_column_variants_leave_only_their_columns_of_out_unwritten(ablations
         ],
     }
     assert tr.OUT_SIZE == 16  # the other 10 columns stay written
+
+
+def test_the_chunk_variants_change_only_the_number_of_episodes_per_chunk(ablations) -> None:  # type: ignore[no-untyped-def]
+    chunks = [variant for variant in ablations.VARIANTS if variant.part == "transition"]
+    assert len(chunks) + len(_loops(ablations)) + len(_columns(ablations)) == len(ablations.VARIANTS)
+    assert tr._CHUNK == 512  # as the variants' names say
+    for variant in chunks:
+        size = int(variant.name.split()[2])
+        assert variant.name == f"chunks of {size} episodes, not 512" and size != tr._CHUNK
+        assert _changed_lines(SOURCE, variant.apply(SOURCE)) == [
+            ("_CHUNK = 512  # episodes per chunk of the batch-first loops",
+             f"_CHUNK = {size}  # episodes per chunk of the batch-first loops")
+        ]
 
 
 def test_an_anchor_found_other_than_once_is_refused_with_the_variants_name(ablations) -> None:  # type: ignore[no-untyped-def]
@@ -157,11 +178,11 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
         f"outputs' load loop {saved['load']:.1f}; none of the other nine loops saves more than"
     )
     assert quoted in readme, quoted
-    loops = [variant.name for variant in ablations.VARIANTS if variant.replacement]
+    loops = [variant.name for variant in _loops(ablations)]
     others = [saved[name] for name in loops if name not in ("RK4", "store", "commit", "load")]
     assert len(others) == 9 and f"saves more than {max(others):.1f}." in readme
     assert max(others) < min(saved[name] for name in ("RK4", "store", "commit", "load"))
-    columns = [variant.name for variant in ablations.VARIANTS if not variant.replacement]
+    columns = [variant.name for variant in _columns(ablations)]
     assert (f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and "
             f"tracking-start columns") in readme
     assert f"of their own) {saved[columns[1]]:.1f} ns: within the run's noise of about 1 ns" in readme
