@@ -172,20 +172,24 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
     assert f"(docs/ablations.json), git {record['git']})" in readme
     assert record["config"]["num_envs"] == 8192 and f"rounds of {record['config']['calls']} calls" in report
     reference = record["figures"][ablations.REFERENCE]["transition"]
+    sines = saved["reference sine and cosine"], saved["observed angle's sine and cosine"]
     quoted = (
-        f"Of the transition's {reference:.1f} ns per env step, leaving out the RK4 loop saves {saved['RK4']:.1f} ns, "
-        f"the outputs' store loop {saved['store']:.1f}, the physics' commit loop {saved['commit']:.1f} and the "
-        f"outputs' load loop {saved['load']:.1f}; none of the other nine loops saves more than"
+        f"Of the transition's {reference:.1f} ns per env step, leaving out the RK4 loop saves {saved['RK4']:.1f} ns "
+        f"and the outputs' store loop {saved['store']:.1f}; the physics' commit loop {saved['commit']:.1f}, the "
+        f"outputs' load loop {saved['load']:.1f} and their two sine/cosine loops "
+        f"{sines[0]:.1f} and {sines[1]:.1f}; none of the "
+        "other seven loops saves more than"
     )
     assert quoted in readme, quoted
-    loops = [variant.name for variant in _loops(ablations)]
-    others = [saved[name] for name in loops if name not in ("RK4", "store", "commit", "load")]
-    assert len(others) == 9 and f"saves more than {max(others):.1f}." in readme
-    assert max(others) < min(saved[name] for name in ("RK4", "store", "commit", "load"))
+    named = ("RK4", "store", "commit", "load", "reference sine and cosine", "observed angle's sine and cosine")
+    others = [saved[variant.name] for variant in _loops(ablations) if variant.name not in named]
+    assert len(others) == 7 and f"saves more than {max(others):.1f}." in readme
+    assert max(others) < min(saved[name] for name in named)
     columns = [variant.name for variant in _columns(ablations)]
-    assert (f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and "
-            f"tracking-start columns") in readme
-    assert f"of their own) {saved[columns[1]]:.1f} ns: within the run's noise of about 1 ns" in readme
-    spread = ablations.untouched_spread(record)
-    assert max(high - low for low, high in spread.values()) <= 1.25  # "about 1 ns"
-    assert all(abs(saved[name]) <= 1.25 for name in columns)
+    assert f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and " in readme
+    assert f"of their own) {saved[columns[1]]:.1f} ns: under 2 % of the transition each" in readme
+    assert all(abs(saved[name]) < 0.02 * reference for name in columns)
+    chunks = [record["figures"][variant.name]["transition"] for variant in ablations.VARIANTS
+              if variant.part == "transition"]
+    assert ("With chunks of 128, 256 or 1024 episodes instead of 512 the transition takes "
+            f"{chunks[0]:.1f}, {chunks[1]:.1f} and {chunks[2]:.1f} ns.") in readme
