@@ -4,12 +4,11 @@
 package ``rip_gym_ablation_<k>``, the way ``vector_step_ab.py`` exports its baseline), each with
 one edit to ``_transition.py``: most make one loop over a chunk's episodes run no iteration, two
 leave columns of ``out`` unwritten, three set another number of episodes per chunk. An unchanged
-copy is the reference. In one process it times
-the transition (``step_batch``), its physics (``_advance``) and its outputs (``_finish_all``) of
-every copy on the same state of N episodes (a native vector env of the ``nominal`` scenario after
-1,000 steps of random actions, as ``speed.py``'s split of the step, with zero commands), in rounds
-that take the copies in turn, so that a slow spell of the host hits them alike; each figure is
-the fastest round's.
+copy is the reference. In one process it times the transition (``step_batch``), its physics
+(``_advance``) and its outputs (``_finish_all``) of every copy on the same state of N episodes (a
+native vector env of the ``nominal`` scenario, seeded, after 1,000 steps of random actions, as
+``speed.py``'s split of the step, with zero commands), in rounds that take the copies in turn, so
+that a slow spell of the host hits them alike; each figure is the fastest round's.
 
 What a loop costs is the reference's time less the variant's. That is an estimate, not a
 measurement of the loop alone: a loop that runs no iteration leaves the chunk's columns as it found
@@ -46,6 +45,7 @@ PARTS = ("physics", "outputs", "transition")
 REFERENCE = "none (unchanged)"
 _LOOP = "for k in range(m):"
 _CHUNK_LINE = "_CHUNK = {}  # episodes per chunk of the batch-first loops"
+SEED = 0  # of the warm state's env and its random actions
 
 
 @dataclass(frozen=True)
@@ -166,12 +166,13 @@ def export_variant(variant: Variant | None, directory: Path, package: str) -> Pa
     return vector_step_ab.rename_package(directory, package)
 
 
-def warm_state(num_envs: int) -> dict[str, np.ndarray]:
+def warm_state(num_envs: int, seed: int = SEED) -> dict[str, np.ndarray]:
     """The inputs of ``step_batch`` at the state of a warm vector env (``speed._warm_vector_env``:
-    ``nominal``, 1,000 steps of random actions), with zero commands."""
+    ``nominal``, reset with ``seed``, 1,000 steps of random actions drawn with it), with zero
+    commands."""
     import speed
 
-    envs, _ = speed._warm_vector_env(speed.ENV_ID, num_envs, scenario=speed.SCENARIO)
+    envs, _ = speed._warm_vector_env(speed.ENV_ID, num_envs, seed, scenario=speed.SCENARIO)
     raw = envs.unwrapped
     return {
         "states": raw._states.copy(), "estimator": raw._estimator.copy(), "episode": raw._episode.copy(),
@@ -317,7 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     record = {
         "figures": figures,
         "parts": {variant.name: variant.part for variant in variants},
-        "config": {"num_envs": args.num_envs, "rounds": args.rounds, "calls": args.calls, "scenario": speed.SCENARIO},
+        "config": {"num_envs": args.num_envs, "rounds": args.rounds, "calls": args.calls, "scenario": speed.SCENARIO,
+                   "seed": SEED},
         **speed.provenance("ablations.py", argv, numpy=np.__version__),
     }
     return speed.publish(record, markdown, args.json)

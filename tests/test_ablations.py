@@ -171,6 +171,7 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
     saved = ablations.savings(record)
     assert f"(docs/ablations.json), git {record['git']})" in readme
     assert record["config"]["num_envs"] == 8192 and f"rounds of {record['config']['calls']} calls" in report
+    assert record["config"]["seed"] == ablations.SEED
     reference = record["figures"][ablations.REFERENCE]["transition"]
     sines = saved["reference sine and cosine"], saved["observed angle's sine and cosine"]
     quoted = (
