@@ -169,16 +169,11 @@ def export_variant(variant: Variant | None, directory: Path, package: str) -> Pa
 def warm_state(num_envs: int, seed: int = SEED) -> dict[str, np.ndarray]:
     """The inputs of ``step_batch`` at the state of a warm vector env (``speed._warm_vector_env``:
     ``nominal``, reset with ``seed``, 1,000 steps of random actions drawn with it), with zero
-    commands."""
+    commands (``speed.transition_inputs``)."""
     import speed
 
     envs, _ = speed._warm_vector_env(speed.ENV_ID, num_envs, seed, scenario=speed.SCENARIO)
-    raw = envs.unwrapped
-    return {
-        "states": raw._states.copy(), "estimator": raw._estimator.copy(), "episode": raw._episode.copy(),
-        "commands": np.zeros((num_envs, 2)), "noise": raw._noise.copy(), "disturbances": raw._disturbances.copy(),
-        "coefficients": raw._coefficients.copy(), "cfg": raw._cfg.copy(),
-    }
+    return speed.transition_inputs(envs.unwrapped)
 
 
 class Subject:
@@ -186,12 +181,11 @@ class Subject:
     timed run."""
 
     def __init__(self, transition: ModuleType, state: dict[str, np.ndarray]) -> None:
-        self.transition, self.state = transition, state
-        n = state["states"].shape[0]
+        import speed
+
+        self.state = state
         self.arrays = {name: value.copy() for name, value in state.items()}
-        self.observations = np.empty((n, transition.OBSERVATION_SIZE), np.float32)
-        self.out = np.empty((n, transition.OUT_SIZE))
-        self.applied = np.empty((2, n))
+        self.parts, self.written = speed.transition_parts(transition, self.arrays)
 
     def restore(self) -> None:
         for name in ("states", "estimator", "episode"):
@@ -199,17 +193,9 @@ class Subject:
 
     def call(self, part: str) -> Callable[[], None]:
         """The call that runs ``part`` of the transition once."""
-        a, tr = self.arrays, self.transition
-        physics = (a["states"], a["estimator"], a["episode"], a["commands"], a["noise"], a["disturbances"],
-                   a["coefficients"], a["cfg"])
-        if part == "physics":
-            return lambda: tr._advance(*physics, self.applied)
-        if part == "outputs":
-            return lambda: tr._finish_all(a["states"], a["estimator"], a["episode"], a["commands"], a["cfg"],
-                                          self.applied, self.observations, self.out, ())
-        if part == "transition":
-            return lambda: tr.step_batch(*physics, self.observations, self.out)
-        raise ValueError(f"part: expected one of {PARTS}, got {part!r}")
+        if part not in self.parts:
+            raise ValueError(f"part: expected one of {PARTS}, got {part!r}")
+        return self.parts[part]
 
 
 def time_subjects(subjects: dict[str, Subject], calls: int, rounds: int) -> dict[str, dict[str, float]]:

@@ -440,24 +440,48 @@ def step_split(num_envs: int) -> dict[str, float]:
     finally:
         tr.step_and_restart = compiled_call
     step, call = (value / num_envs * 1e9 for value in best)
-    raw = envs.unwrapped
-    observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
-    out = np.empty((num_envs, tr.OUT_SIZE))
-    arguments = (raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.zeros((num_envs, 2)),
-                 raw._noise, raw._disturbances, raw._coefficients, raw._cfg, observations, out)
-    states, estimator, episode, commands, noise, disturbances, coefficients, cfg = arguments[:8]
-    applied = np.empty((2, num_envs))
+    parts, _ = transition_parts(tr, transition_inputs(envs.unwrapped))
+    figures = {
+        f"{name}_ns": _best_seconds_per_call(part, len(actions)) / num_envs * 1e9 for name, part in parts.items()
+    }
+    return {"step_ns": step, "compiled_call_ns": call, **figures}
+
+
+def transition_inputs(raw: Any) -> dict[str, np.ndarray]:
+    """Copies of what the native vector env ``raw`` hands its compiled transition (the inputs of
+    ``step_batch`` but its outputs), with zero commands."""
+    return {
+        "states": raw._states.copy(), "estimator": raw._estimator.copy(), "episode": raw._episode.copy(),
+        "commands": np.zeros((raw.num_envs, 2)), "noise": raw._noise.copy(),
+        "disturbances": raw._disturbances.copy(), "coefficients": raw._coefficients.copy(), "cfg": raw._cfg.copy(),
+    }
+
+
+def transition_parts(
+    transition: Any, inputs: dict[str, np.ndarray]
+) -> tuple[dict[str, Callable[[], None]], dict[str, np.ndarray]]:
+    """One call each of the transition and its two parts in ``transition`` (``rip_gym._transition``
+    or a copy of it) on ``inputs`` (:func:`transition_inputs`; updated in place): ``"transition"``
+    (``step_batch``), ``"physics"`` (``_advance``) and ``"outputs"`` (``_finish_all``, on the (2, N)
+    table the physics' last call wrote); and the arrays they write (``"observations"``, ``"out"``,
+    ``"applied"``: that table)."""
+    a, n = inputs, inputs["states"].shape[0]
+    written = {
+        "observations": np.empty((n, transition.OBSERVATION_SIZE), np.float32),
+        "out": np.empty((n, transition.OUT_SIZE)),
+        "applied": np.empty((2, n)),
+    }
+    physics = (a["states"], a["estimator"], a["episode"], a["commands"], a["noise"], a["disturbances"],
+               a["coefficients"], a["cfg"])
+    observations, out, applied = written["observations"], written["out"], written["applied"]
     parts = {
-        "transition_ns": lambda: tr.step_batch(*arguments),
-        "physics_ns": lambda: tr._advance(
-            states, estimator, episode, commands, noise, disturbances, coefficients, cfg, applied
-        ),
-        "outputs_ns": lambda: tr._finish_all(
-            states, estimator, episode, commands, cfg, applied, observations, out, ()
+        "transition": lambda: transition.step_batch(*physics, observations, out),
+        "physics": lambda: transition._advance(*physics, applied),
+        "outputs": lambda: transition._finish_all(
+            a["states"], a["estimator"], a["episode"], a["commands"], a["cfg"], applied, observations, out, ()
         ),
     }
-    figures = {name: _best_seconds_per_call(part, len(actions)) / num_envs * 1e9 for name, part in parts.items()}
-    return {"step_ns": step, "compiled_call_ns": call, **figures}
+    return parts, written
 
 
 # --- controllers ---------------------------------------------------------------------------------

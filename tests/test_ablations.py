@@ -118,10 +118,11 @@ def test_a_copy_is_this_trees_package_renamed_with_its_edit(ablations, tmp_path,
     assert not list(package.rglob("*.nbi"))  # the copy compiles afresh, from its own source
 
 
-def test_timing_and_report_on_the_transition_itself(ablations) -> None:  # type: ignore[no-untyped-def]
+def test_timing_and_report_on_the_transition_itself(ablations, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """Each part of the cached transition, run from the restored warm state, does what it names
     (a chunked batch: more than ``_FEW`` episodes); the report's savings are the reference's time
     less the variant's."""
+    monkeypatch.setitem(sys.modules, "speed", load_benchmark("speed"))
     n = tr._FEW + 5
     rng = np.random.default_rng(0)
     state = {
@@ -134,9 +135,10 @@ def test_timing_and_report_on_the_transition_itself(ablations) -> None:  # type:
     subject.call("physics")()
     assert subject.arrays["episode"][:, tr.EPISODE_STEPS].tolist() == [1.0] * n
     assert not np.array_equal(subject.arrays["states"], state["states"])
-    subject.out[:] = np.nan
+    out = subject.written["out"]
+    out[:] = np.nan
     subject.call("outputs")()
-    np.testing.assert_array_equal(subject.out[:, tr.OUT_STATE], subject.arrays["states"])
+    np.testing.assert_array_equal(out[:, tr.OUT_STATE], subject.arrays["states"])
     subject.restore()
     np.testing.assert_array_equal(subject.arrays["states"], state["states"])
     assert state["episode"][:, tr.EPISODE_STEPS].tolist() == [0.0] * n  # the warm state itself untouched
