@@ -60,6 +60,7 @@ import numpy as np
 import rip_gym
 from experiments.common import atomic_write_json, atomic_write_text, git_revision
 from rip_gym import _transition as tr
+from rip_gym._compile import compiled, library_llvm_options
 from rip_gym.dynamics import _VMAX, _rk4, _sincos
 
 TARGETS = {
@@ -282,13 +283,14 @@ def arithmetic_limit(num_envs: int = 8192) -> dict[str, Any]:
 
 # --- the RK4 loop: the latency of one iteration, not the throughput of its operations -------------
 
-# LLVM options for the study of the loop's instruction order (set in a subprocess of their own,
-# never in the library): keep the source order (no machine scheduler, the instruction selector's
-# "source" order) and let the vectorizer interleave two 4-episode groups per iteration.
+# LLVM options for the study of the loop's instruction order (set in a subprocess of their own; the
+# library sets the first alone, while it compiles: rip_gym._compile): keep the source order (no
+# machine scheduler, the instruction selector's "source" order) and let the vectorizer interleave
+# two 4-episode groups per iteration.
 RESCHEDULING_LLVM_OPTIONS = ("-enable-misched=false", "-pre-RA-sched=source", "-force-vector-interleave=2")
 
 
-@numba.njit(error_model="numpy")  # not cached: numba's cache would not see a change to _rk4
+@compiled(cache=False)  # as the library compiles; not cached: numba's cache would not see a change to _rk4
 def _rk4_chain(theta: float, alpha: float, omega: float, beta: float, volts: float,
                coefficients: tuple[float, ...], h: float, steps: int) -> float:
     """``steps`` RK4 steps of one episode, each from the state the one before left: their time is
@@ -298,7 +300,7 @@ def _rk4_chain(theta: float, alpha: float, omega: float, beta: float, volts: flo
     return theta + alpha + omega + beta
 
 
-@numba.njit(error_model="numpy")  # not cached, as _rk4_chain
+@compiled(cache=False)  # as _rk4_chain
 def _rk4_columns(states: np.ndarray, volts: np.ndarray, coefficients: np.ndarray, h: float, steps: int) -> None:
     """``steps`` RK4 steps of the episodes of ``states`` (N, 4), updated, as
     ``rip_gym._transition._advance_chunk`` runs them: one loop over contiguous fresh columns, the
@@ -405,6 +407,7 @@ def rk4_figures(operations_limit_ns: float) -> dict[str, Any]:
     wide = wide_vector_features()
     return {
         **rk4_loop(inputs),
+        "library_llvm_options": list(library_llvm_options()),
         "operations_limit_ns": operations_limit_ns,
         "rescheduled": rk4_loop_in_subprocess(inputs, RESCHEDULING_LLVM_OPTIONS),
         "wide_vectors": None if wide is None else rk4_loop_in_subprocess(inputs, environment={"NUMBA_CPU_FEATURES": wide}),
@@ -648,11 +651,21 @@ def _rk4_section(rk4: dict[str, Any]) -> list[str]:
     iteration = rk4["loop_ns"] * lanes
     latency_bound = rk4["loop_ns"] > LATENCY_BOUND_MARGIN * rk4["operations_limit_ns"]
     overlap = iteration / rk4["step_latency_ns"]
+    library = rk4.get("library_llvm_options")  # None: a record from before the library set any
+    if library is None:
+        where = "in a process of their own; the library sets none: they are global to the process and its other compiled code"
+    elif library:
+        where = (
+            "in a process of their own, global as they are to the process and its other compiled code; the library "
+            f"compiles its kernels, and `_rk4_columns` here, with {', '.join(f'`{option}`' for option in library)} "
+            "alone, set only while they compile"
+        )
+    else:
+        where = "in a process of their own; on this machine the library compiles with none of them"
     rescheduled = (
         "With the instructions in source order and two groups of episodes interleaved per iteration "
         f"(LLVM options {', '.join(f'`{option}`' for option in rk4['rescheduled']['llvm_options'])}, set "
-        "in a process of their own; the library sets none: they are global to the process and its other "
-        f"compiled code) the same loop takes {rk4['rescheduled']['loop_ns']:.1f} ns"
+        f"{where}) the same loop takes {rk4['rescheduled']['loop_ns']:.1f} ns"
     )
     measured = (
         f"The RK4 loop alone (`_rk4_columns` here: the loop of `rip_gym._transition._advance_chunk` over "

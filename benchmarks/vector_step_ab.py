@@ -130,6 +130,26 @@ def ns_per_env_step(env: Any, actions: list[np.ndarray], seconds: float) -> floa
     return (time.perf_counter() - start) / steps / env.num_envs * 1e9
 
 
+def render(record: dict[str, Any]) -> str:
+    """The report of a record of :func:`main`: each run's times, the median ratio and the fastest runs'."""
+    baseline, n = record["baseline"], record["num_envs"]
+    lines = [f"bit-equal steps: {record['same_steps']}"]
+    for before, after in zip(record["baseline_ns"], record["tree_ns"]):
+        lines.append(f"{baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {after / before:.3f}")
+    ratios = [after / before for before, after in zip(record["baseline_ns"], record["tree_ns"])]
+    lines.append(
+        f"median ratio (this tree / {baseline}) over {len(ratios)} alternating runs, N = {n}: "
+        f"{statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
+    )
+    # on a busy host the fastest run of each is the one least slowed by others
+    fastest_before, fastest_after = min(record["baseline_ns"]), min(record["tree_ns"])
+    lines.append(
+        f"fastest runs: {baseline} {fastest_before:.1f} ns, this tree {fastest_after:.1f} ns, ratio "
+        f"{fastest_after / fastest_before:.3f}"
+    )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", required=True, help="git revision to compare against")
@@ -137,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=8, help="alternating runs of each")
     parser.add_argument("--seconds", type=float, default=0.5, help="duration of one run [s]")
     parser.add_argument("--single", action="store_true", help="the single env instead (N = 1)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the record (times per run) here")
     args = parser.parse_args(argv)
     if args.num_envs < 1 or args.runs < 1 or args.seconds <= 0:
         parser.error(
@@ -157,24 +178,19 @@ def main(argv: list[str] | None = None) -> int:
                 SingleAsBatch, importlib.import_module(f"{BASELINE_PACKAGE}.env").RIPTrackEnv
             )
         same = same_steps(baseline_class, tree_class, args.num_envs)
-        print(f"bit-equal steps: {same}")
         baseline, tree = warm_env(baseline_class, args.num_envs, 0), warm_env(tree_class, args.num_envs, 0)
-        ratios, befores, afters = [], [], []
+        befores, afters = [], []
         for _ in range(args.runs):
-            before, after = ns_per_env_step(*baseline, args.seconds), ns_per_env_step(*tree, args.seconds)
-            ratios.append(after / before)
-            befores.append(before)
-            afters.append(after)
-            print(f"{args.baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {after / before:.3f}")
-    print(
-        f"median ratio (this tree / {args.baseline}) over {args.runs} alternating runs, N = {args.num_envs}: "
-        f"{statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
-    )
-    # on a busy host the fastest run of each is the one least slowed by others
-    print(
-        f"fastest runs: {args.baseline} {min(befores):.1f} ns, this tree {min(afters):.1f} ns, ratio "
-        f"{min(afters) / min(befores):.3f}"
-    )
+            befores.append(ns_per_env_step(*baseline, args.seconds))
+            afters.append(ns_per_env_step(*tree, args.seconds))
+    from speed import provenance, publish  # benchmarks/ is on sys.path when this script runs
+
+    record = {
+        "baseline": args.baseline, "num_envs": args.num_envs, "single": args.single, "same_steps": same,
+        "baseline_ns": befores, "tree_ns": afters,
+        **provenance("vector_step_ab.py", argv),
+    }
+    publish(record, render, args.json)
     return 0 if same else 1
 
 

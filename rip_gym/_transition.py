@@ -15,13 +15,12 @@ from __future__ import annotations
 import ctypes
 import math
 
-import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload
 
-from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _rk4, _sincos
+from rip_gym.dynamics import _COUNTS, _DB, _VMAX, _amplifier, _coefficients, _inline, _jit, _rk4, _sincos
 
 # Columns of the float64 config vector.
 CFG_PHYSICS_DT, CFG_SUBSTEPS, CFG_DECIMATION, CFG_VELOCITY_POLE = 0, 1, 2, 3
@@ -58,9 +57,6 @@ TABLE_SIZE = 15
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
 _FEW = 8  # batches up to this size go one episode at a time (the chunk loops would cost more)
-
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 @_inline

@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from rip_gym._compile import compiled
 from rip_gym.params import PARAM_NAMES, QubeServo2Params, params_to_array
 
 __all__ = [
@@ -57,8 +57,7 @@ _DR, _DP, _FC, _WC, _KC, _THC, _DB, _VMAX, _COUNTS = 8, 9, 10, 11, 12, 13, 14, 1
 assert PARAM_NAMES[_G] == "gravity" and PARAM_NAMES[_COUNTS] == "encoder_counts"
 assert len(PARAM_NAMES) == 17
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+_jit, _inline = compiled(), compiled(inline=True)
 
 # pi/2 in three parts (fdlibm's pio2_1, pio2_2, pio2_3): q * _PIO2_1 is exact for |q| < 2^20.
 _PIO2_1, _PIO2_2, _PIO2_3 = 1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21
