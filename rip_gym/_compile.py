@@ -3,9 +3,10 @@
 The scheduler reorders each loop body before register allocation. For the batch loops of the
 transition it interleaves an iteration's long chains of dependent operations (the RK4 stages, each
 through a sine/cosine, a division and a square root) so that the next iteration starts late; in
-source order the processor overlaps them better. With the scheduler off, the RK4 loop and the
-physics of a vector-env step take 13-19 % less time on an AMD EPYC (Zen 1) host, with the same
-results bit for bit (``docs/speed-history.md``, fifteenth round; ``benchmarks/vector_step_ab.py``).
+source order the processor overlaps them better. With the scheduler off, a vector-env step of
+8192 episodes takes about 8 % less time on an AMD EPYC (Zen 1) host, with the same results bit for
+bit (``benchmarks/vector_step_ab.py``: ``docs/scheduler-ab-8192.json``; ``docs/speed-history.md``,
+fifteenth round).
 
 LLVM reads the switch (``-enable-misched``) from a process-wide option. :class:`SourceOrderDispatcher`
 sets it only while numba compiles one of our functions, under numba's compiler lock (no other
