@@ -1,15 +1,15 @@
 """How rip_gym's kernels are compiled: numba, with LLVM's machine instruction scheduler off on x86-64.
 
-The scheduler reorders each loop body before register allocation. For the batch loops of the
-transition it interleaves an iteration's long chains of dependent operations (the RK4 stages, each
-through a sine/cosine, a division and a square root) so that the next iteration starts late; in
-source order the processor overlaps them better. With the scheduler off, a vector-env step of
-8192 episodes takes about 8 % less time on an AMD EPYC (Zen 1) host, with the same results bit for
-bit (``benchmarks/vector_step_ab.py``: ``docs/scheduler-ab-8192.json``; ``docs/speed-history.md``,
-fifteenth round).
+The scheduler reorders the instructions of each basic block before register allocation. For the
+transition's batch loops, whose iterations are long chains of dependent operations (the RK4
+stages, each through a sine/cosine, a division and a square root), the order in which numba emits
+them runs faster than the scheduler's (measured, not analysed further). With the scheduler off,
+a vector-env step of 8192 episodes takes about 8 % less time on an AMD EPYC (Zen 1) host, with
+the same results bit for bit (``benchmarks/vector_step_ab.py``: ``docs/scheduler-ab-8192.json``;
+``docs/speed-history.md``, fifteenth round).
 
-LLVM reads the switch (``-enable-misched``) from a process-wide option. :class:`SourceOrderDispatcher`
-sets it only while numba compiles one of our functions, under numba's compiler lock (no other
+LLVM reads the switch (``-enable-misched``) from a process-wide option.
+:class:`SourceOrderDispatcher` sets it only while numba compiles one of our functions, under numba's compiler lock (no other
 numba compilation runs meanwhile), and sets it back to its default (on) when the outermost such
 compilation ends, so that other compiled code in the process is compiled as usual. Kernels loaded
 from numba's cache are not compiled again. A process that turns the option off for itself finds it
