@@ -10,7 +10,8 @@ baseline; below 1 is faster) and the ratio of the two fastest runs (on a busy ho
 slowed by other work). One process and alternation make it far less noisy than comparing
 two runs of ``benchmarks/speed.py``. With ``--single`` it does the same for the single env
 (``RIPTrackEnv`` in the ``TimeLimit`` that ``gym.make`` adds; its other wrappers are the same code
-in both): its time per step.
+in both): its time per step. With ``--json PATH`` it also writes the record (each run's times, the
+revisions, LLVM's CPU and the library's LLVM options), atomically.
 """
 
 from __future__ import annotations
