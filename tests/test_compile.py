@@ -90,3 +90,9 @@ def test_the_instruction_order_changes_and_the_results_do_not() -> None:
 def test_compiled_refuses_what_is_not_a_function() -> None:
     with pytest.raises(TypeError, match="compiled\\(\\) decorates a Python function; got 3"):
         _compile.compiled()(3)  # type: ignore[arg-type]
+
+
+def test_with_numba_jit_disabled_the_function_stays_python(monkeypatch: pytest.MonkeyPatch) -> None:
+    """As ``numba.njit`` does under ``NUMBA_DISABLE_JIT=1`` (numba reads it when imported)."""
+    monkeypatch.setattr(_compile.config, "DISABLE_JIT", True)
+    assert _compile.compiled()(_rk4_loop) is _rk4_loop
