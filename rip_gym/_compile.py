@@ -1,4 +1,4 @@
-"""How rip_gym's kernels are compiled: numba, with LLVM's machine instruction scheduler off on x86-64.
+"""How rip_gym's kernels are compiled: numba, LLVM's machine instruction scheduler off on x86-64.
 
 The scheduler reorders the instructions of each basic block before register allocation. For the
 transition's batch loops, whose iterations are long chains of dependent operations (the RK4
@@ -9,11 +9,11 @@ the same results bit for bit (``benchmarks/vector_step_ab.py``: ``docs/scheduler
 ``docs/speed-history.md``, fifteenth round).
 
 LLVM reads the switch (``-enable-misched``) from a process-wide option.
-:class:`SourceOrderDispatcher` sets it only while numba compiles one of our functions, under numba's compiler lock (no other
-numba compilation runs meanwhile), and sets it back to its default (on) when the outermost such
-compilation ends, so that other compiled code in the process is compiled as usual. Kernels loaded
-from numba's cache are not compiled again. A process that turns the option off for itself finds it
-on again after rip_gym has compiled a kernel.
+:class:`SourceOrderDispatcher` sets it only while numba compiles one of our functions, under numba's
+compiler lock (no other numba compilation runs meanwhile), and sets it back to its default (on) when
+the outermost such compilation ends, so that other compiled code in the process is compiled as
+usual. Kernels loaded from numba's cache are not compiled again. A process that turns the option off
+for itself finds it on again after rip_gym has compiled a kernel.
 """
 
 from __future__ import annotations
@@ -54,15 +54,16 @@ def machine_scheduler_off(machine: str | None = None) -> Iterator[None]:
     when None) it only takes the lock.
     """
     with global_compiler_lock:
-        switch = bool(library_llvm_options(machine))
-        if switch and _depth[0] == 0:
-            llvm.set_option("", f"{MACHINE_SCHEDULER_OPTION}=false")
+        options = library_llvm_options(machine)
+        if _depth[0] == 0:
+            for option in options:
+                llvm.set_option("", option)
         _depth[0] += 1
         try:
             yield
         finally:
             _depth[0] -= 1
-            if switch and _depth[0] == 0:
+            if options and _depth[0] == 0:
                 llvm.set_option("", f"{MACHINE_SCHEDULER_OPTION}=true")
 
 
@@ -80,10 +81,14 @@ class SourceOrderDispatcher(CPUDispatcher):
             return super().inspect_asm(signature)
 
 
-def compiled(*, inline: bool = False, cache: bool = True) -> Callable[[Callable[..., Any]], SourceOrderDispatcher]:
+def compiled(
+    *, inline: bool = False, cache: bool = True
+) -> Callable[[Callable[..., Any]], SourceOrderDispatcher]:
     """A decorator like ``numba.njit(cache=cache, nogil=True, error_model="numpy")`` (with
     ``inline="always"`` if ``inline``) whose dispatcher is a :class:`SourceOrderDispatcher`."""
-    options: dict[str, Any] = {"nopython": True, "boundscheck": None, "nogil": True, "error_model": "numpy"}
+    options: dict[str, Any] = {
+        "nopython": True, "boundscheck": None, "nogil": True, "error_model": "numpy"
+    }
     if inline:
         options["inline"] = "always"
 
