@@ -3,8 +3,10 @@
 ``python benchmarks/ablations.py`` copies this working tree's ``rip_gym`` once per variant (as the
 package ``rip_gym_ablation_<k>``, the way ``vector_step_ab.py`` exports its baseline), each with
 one edit to ``_transition.py``: most make one loop over a chunk's episodes run no iteration, two
-leave columns of ``out`` unwritten, three set another number of episodes per chunk. An unchanged
-copy is the reference. In one process it times the transition (``step_batch``), its physics
+leave columns of ``out`` unwritten, three set another number of episodes per chunk. Two more, run
+only when named (``LAYOUT_VARIANTS``), store ``out`` (and the observations) column by column, as a
+structure-of-arrays layout would. An unchanged copy is the reference. In one process it times the
+transition (``step_batch``), its physics
 (``_advance``) and its outputs (``_finish_all``) of every copy on the same state of N episodes (a
 native vector env of the ``nominal`` scenario, seeded, after 1,000 steps of random actions, as
 ``speed.py``'s split of the step, with zero commands), in rounds that take the copies in turn, so
@@ -20,6 +22,8 @@ Usage::
 
     python benchmarks/ablations.py [--num-envs 8192] [--rounds 15] [--calls 100]
         [--variants RK4 store ...] [--json docs/ablations.json]
+    python benchmarks/ablations.py --variants store "out stored by columns" \\
+        "out and observations stored by columns" --json docs/ablations-store-layout.json
 """
 
 from __future__ import annotations
@@ -142,11 +146,69 @@ VARIANTS = (
 )
 
 
+_STORE_LOOP = (
+    "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs(\n"
+    "            i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], "
+    "omega_d[k],\n"
+    "            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], "
+    "sin_seen[k],\n"
+    "            cos_seen[k],\n        )\n"
+)
+# What _store_outputs writes to each column of out and of the observations, episode k of the chunk.
+OUT_COLUMNS = (
+    "states[k, 0]", "states[k, 1]", "states[k, 2]", "states[k, 3]", "estimator[k, 0]",
+    "estimator[k, 1]", "voltages[k]", "theta_d[k]", "omega_d[k]", "accel_d[k]", "error_theta[k]",
+    "error_alpha[k]", "reward[k]", "terminated[k]", "failed[k]", "t0[k]",
+)
+OBSERVATION_COLUMNS = (
+    "seen[k, 0]", "sin_seen[k]", "cos_seen[k]", "seen[k, 2]", "seen[k, 3]", "theta_d[k]",
+    "omega_d[k]", "accel_d[k]",
+)
+
+
+def stored_by_columns(name: str, observations: bool) -> Variant:
+    """The variant whose store loop, for a chunk of every episode, stores each column of ``out``
+    (and, if ``observations``, of the observations) in a loop of its own, into the chunk's rows
+    taken as a table of one row per column: the layout of a structure-of-arrays ``out``, with
+    contiguous stores the compiler vectorizes. The same values and bytes are written, but they
+    land transposed, so only the copy's timing means anything."""
+    loop = "        for k in range(m):\n"
+    body = "    if every_episode:\n"
+    body += "        by_columns = out.reshape((OUT_SIZE * m,)).reshape((OUT_SIZE, m))\n"
+    body += loop + "            episode[k, EPISODE_TRACKING_START] = t0[k]\n"
+    body += "".join(
+        f"{loop}            by_columns[{j}, k] = {value}\n" for j, value in enumerate(OUT_COLUMNS)
+    )
+    if observations:
+        body += "        observed = observations.reshape((OBSERVATION_SIZE * m,))"
+        body += ".reshape((OBSERVATION_SIZE, m))\n"
+        body += "".join(
+            f"{loop}            observed[{j}, k] = {value}\n"
+            for j, value in enumerate(OBSERVATION_COLUMNS)
+        )
+    else:
+        body += loop + "".join(
+            f"            observations[k, {j}] = {value}\n"
+            for j, value in enumerate(OBSERVATION_COLUMNS)
+        )
+    indented = "".join(f"    {line}\n" for line in _STORE_LOOP.splitlines())
+    return Variant(name, "outputs", _STORE_LOOP, body + "    else:\n" + indented)
+
+
+LAYOUT_VARIANTS = (
+    stored_by_columns("out stored by columns", observations=False),
+    stored_by_columns("out and observations stored by columns", observations=True),
+)
+"""Variants that store the outputs in another layout rather than leave a loop out; run only when
+named (``--variants``), beside ``store``, which leaves the store loop out."""
+
+
 def select(names: Sequence[str] | None) -> list[Variant]:
-    """The variants named (all if None); ValueError naming an unknown one and the known."""
+    """The variants named (all of :data:`VARIANTS` if None); ValueError naming an unknown one and
+    the known."""
     if names is None:
         return list(VARIANTS)
-    known = {variant.name: variant for variant in VARIANTS}
+    known = {variant.name: variant for variant in (*VARIANTS, *LAYOUT_VARIANTS)}
     unknown = [name for name in names if name not in known]
     if unknown:
         raise ValueError(f"variants: expected names among {sorted(known)}, got unknown {unknown}")
@@ -275,7 +337,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-envs", type=int, default=8192, help="episodes N")
     parser.add_argument("--rounds", type=int, default=15, help="rounds over every copy (the fastest counts)")
     parser.add_argument("--calls", type=int, default=100, help="calls per timed run")
-    parser.add_argument("--variants", nargs="+", default=None, help="only these (names as in VARIANTS)")
+    parser.add_argument(
+        "--variants", nargs="+", default=None,
+        help="only these (names as in VARIANTS or LAYOUT_VARIANTS)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the record here")
     args = parser.parse_args(argv)
     if args.num_envs < 1 or args.rounds < 1 or args.calls < 1:

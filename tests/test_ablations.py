@@ -5,9 +5,11 @@ the cached transition itself."""
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -196,3 +198,64 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
               if variant.part == "transition"]
     assert ("With chunks of 128, 256 or 1024 episodes instead of 512 the transition takes "
             f"{chunks[0]:.1f}, {chunks[1]:.1f} and {chunks[2]:.1f} ns.") in readme
+
+
+def _stores_of_store_outputs(ablations) -> dict[tuple[str, int], str]:  # type: ignore[no-untyped-def]
+    """What ``_store_outputs``, called as the store loop calls it, writes to each column of ``out``
+    and of the observations: {(array, column): value, written for episode k of the chunk}."""
+    function = next(
+        node for node in ast.parse(SOURCE).body
+        if isinstance(node, ast.FunctionDef) and node.name == "_store_outputs"
+    )
+    loop = ast.parse(textwrap.dedent(ablations._STORE_LOOP)).body[0]
+    call = loop.body[1].value  # type: ignore[attr-defined]
+    arguments = {  # the store loop's arguments, for episode k of the chunk (i = k)
+        parameter.arg: "k" if ast.unparse(argument) == "i" else ast.unparse(argument)
+        for parameter, argument in zip(function.args.args, call.args, strict=True)
+    }
+    stores = {}
+    for node in ast.walk(function):
+        if not isinstance(node, ast.Assign):
+            continue
+        target_node = node.targets[0]
+        targets = target_node.elts if isinstance(target_node, ast.Tuple) else [target_node]
+        values = node.value.elts if isinstance(node.value, ast.Tuple) else [node.value]
+        for target, value in zip(targets, values, strict=True):
+            array, column = target.value.id, target.slice.elts[1]  # type: ignore[attr-defined]
+            index = column.value if isinstance(column, ast.Constant) else getattr(tr, column.id)
+            written = arguments.get(ast.unparse(value), ast.unparse(value).replace("[i,", "[k,"))
+            stores[(array, index)] = written
+    return stores
+
+
+def test_the_layout_variants_store_what_the_store_loop_stores(ablations) -> None:  # type: ignore[no-untyped-def]
+    """Each layout variant keeps the store loop for indexed chunks as it is and, for a chunk of
+    every episode, stores every column of out (and of the observations, or those row by row) once,
+    with the value ``_store_outputs`` stores there: the same values and bytes, in another order."""
+    stores = _stores_of_store_outputs(ablations)
+    assert stores.pop(("episode", tr.EPISODE_TRACKING_START)) == "t0[k]"
+    out = {j: value for (array, j), value in stores.items() if array == "out"}
+    assert dict(enumerate(ablations.OUT_COLUMNS)) == out
+    assert len(ablations.OUT_COLUMNS) == tr.OUT_SIZE
+    observations = {j: value for (array, j), value in stores.items() if array == "observations"}
+    assert dict(enumerate(ablations.OBSERVATION_COLUMNS)) == observations
+    assert len(ablations.OBSERVATION_COLUMNS) == tr.OBSERVATION_SIZE
+    names = ["out stored by columns", "out and observations stored by columns"]
+    assert [variant.name for variant in ablations.LAYOUT_VARIANTS] == names
+    assert ablations.select(names) == list(ablations.LAYOUT_VARIANTS)
+    assert not set(ablations.LAYOUT_VARIANTS) & set(ablations.VARIANTS)  # only when named
+    for variant in ablations.LAYOUT_VARIANTS:
+        assert variant.part == "outputs" and variant.anchor == ablations._STORE_LOOP
+        edited = variant.apply(SOURCE)
+        compile(edited, "_transition.py", "exec")
+        branch, indexed = variant.replacement.split("    else:\n")
+        assert indexed == textwrap.indent(ablations._STORE_LOOP, "    ")
+        assert branch.count("for k in range(m):") == 1 + tr.OUT_SIZE + (
+            tr.OBSERVATION_SIZE if "observations" in variant.name else 1
+        )
+        for j, value in enumerate(ablations.OUT_COLUMNS):
+            assert branch.count(f"by_columns[{j}, k] = {value}\n") == 1
+        by_columns = "observations" in variant.name
+        for j, value in enumerate(ablations.OBSERVATION_COLUMNS):
+            store = f"observed[{j}, k]" if by_columns else f"observations[k, {j}]"
+            assert branch.count(f"{store} = {value}\n") == 1
