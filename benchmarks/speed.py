@@ -44,6 +44,7 @@ import math
 import os
 import platform
 import re
+import shlex
 import statistics
 import subprocess
 import sys
@@ -622,11 +623,11 @@ def _cpu_name() -> str:
 
 def provenance(script: str, argv: list[str] | None, **machine: Any) -> dict[str, Any]:
     """What a benchmark record names besides its figures: the git revision, the command of
-    ``benchmarks/<script>`` (``argv``; None: ``sys.argv``'s) and the machine (CPU, Python and
-    ``machine``'s further entries)."""
+    ``benchmarks/<script>`` (``argv``; None: ``sys.argv``'s), quoted as a shell reads it, and the
+    machine (CPU, Python and ``machine``'s further entries)."""
     return {
         "git": git_revision(Path(__file__).resolve().parent),
-        "command": f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": shlex.join(["python", f"benchmarks/{script}", *(sys.argv[1:] if argv is None else argv)]),
         "machine": {"cpu": _cpu_name(), "python": platform.python_version(), **machine},
     }
 

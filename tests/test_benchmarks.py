@@ -5,6 +5,7 @@ themselves are timings and are not checked."""
 from __future__ import annotations
 
 import math
+import shlex
 
 import pytest
 from conftest import REPOSITORY, load_benchmark
@@ -110,6 +111,16 @@ def test_results_digest_is_seeded_and_sees_every_step(speed) -> None:  # type: i
     digest = speed.results_digest(num_envs=3, steps=4)
     assert digest == speed.results_digest(num_envs=3, steps=4)
     assert digest != speed.results_digest(num_envs=3, steps=5)
+
+
+def test_a_records_command_is_the_one_a_shell_reruns(speed) -> None:  # type: ignore[no-untyped-def]
+    """An argument with spaces (a variant's name) is quoted, so the command runs as recorded;
+    arguments without them read as before."""
+    argv = ["--variants", "store", "out stored by columns", "--json", "docs/x.json"]
+    command = speed.provenance("ablations.py", argv)["command"]
+    assert command == "python benchmarks/ablations.py --variants store 'out stored by columns' --json docs/x.json"
+    assert shlex.split(command)[2:] == argv
+    assert speed.provenance("speed.py", ["--repeats", "9"])["command"] == "python benchmarks/speed.py --repeats 9"
 
 
 def test_vector_only_takes_one_num_envs(speed, capsys) -> None:  # type: ignore[no-untyped-def]
