@@ -9,6 +9,7 @@ import ast
 import json
 import math
 import sys
+import shlex
 import textwrap
 
 import numpy as np
@@ -259,3 +260,42 @@ def test_the_layout_variants_store_what_the_store_loop_stores(ablations) -> None
         for j, value in enumerate(ablations.OBSERVATION_COLUMNS):
             store = f"observed[{j}, k]" if by_columns else f"observations[k, {j}]"
             assert branch.count(f"{store} = {value}\n") == 1
+
+
+def test_the_recorded_store_layouts_are_the_readmes(ablations) -> None:  # type: ignore[no-untyped-def]
+    """docs/ablations-store-layout.json is a record of the store loop and the two layout variants,
+    its command reruns it, and the README and the speed history quote its figures and what they
+    show: storing by columns saves less than half of what leaving the store loop out saves."""
+    record = json.loads((REPOSITORY / "docs" / "ablations-store-layout.json").read_text())
+    names = ["store", *(variant.name for variant in ablations.LAYOUT_VARIANTS)]
+    assert list(record["parts"]) == names and record["config"]["num_envs"] == 8192
+    assert shlex.split(record["command"])[2:] == [
+        "--variants", *names, "--rounds", str(record["config"]["rounds"]),
+        "--json", "docs/ablations-store-layout.json",
+    ]
+    ablations.markdown(record)
+    outputs = {name: times["outputs"] for name, times in record["figures"].items()}
+    by_columns, with_observations = (outputs[variant.name] for variant in ablations.LAYOUT_VARIANTS)
+    unchanged, left_out = outputs[ablations.REFERENCE], outputs["store"]
+    saved = ablations.savings(record, "outputs")
+    assert max(saved[variant.name] for variant in ablations.LAYOUT_VARIANTS) < 0.5 * saved["store"]
+    transition = record["figures"][ablations.REFERENCE]["transition"]
+    for document, quote in [
+        ("README.md", f"([`docs/ablations-store-layout.json`](docs/ablations-store-layout.json), git "
+                      f"{record['git']}), the outputs took {by_columns:.1f} ns per env step with `out` stored "
+                      f"by columns and {with_observations:.1f} ns with the observations too, against "
+                      f"{unchanged:.1f} ns unchanged and {left_out:.1f} ns with the store loop left out. So "
+                      f"storing by columns takes off a quarter to a third of the loop's {saved['store']:.1f} "
+                      f"ns, and about 3 % of the transition's {transition:.1f} ns"),
+        ("docs/speed-history.md", f"git {record['git']}, `--rounds {record['config']['rounds']}`): the outputs "
+                                  f"took {by_columns:.1f} ns per env step with `out` stored by columns and "
+                                  f"{with_observations:.1f} with the observations too, against {unchanged:.1f} "
+                                  f"unchanged and {left_out:.1f} with the store loop left out, a quarter to a "
+                                  f"third of the loop's {saved['store']:.1f} ns"),
+    ]:
+        text = " ".join((REPOSITORY / document).read_text().split())
+        assert quote in text, (document, quote)
+    fractions = [saved[variant.name] / saved["store"] for variant in ablations.LAYOUT_VARIANTS]
+    assert 0.2 <= min(fractions) and max(fractions) <= 1 / 3  # "a quarter to a third", rounded
+    shares = [saved[variant.name] / transition for variant in ablations.LAYOUT_VARIANTS]
+    assert 0.02 <= min(shares) and max(shares) < 0.04  # "about 3 %"
