@@ -290,8 +290,8 @@ def test_the_recorded_store_layouts_are_the_readmes(ablations) -> None:  # type:
         ("docs/speed-history.md", f"git {record['git']}, `--rounds {record['config']['rounds']}`): the outputs "
                                   f"took {by_columns:.1f} ns per env step with `out` stored by columns and "
                                   f"{with_observations:.1f} with the observations too, against {unchanged:.1f} "
-                                  f"unchanged and {left_out:.1f} with the store loop left out, a quarter to a "
-                                  f"third of the loop's {saved['store']:.1f} ns"),
+                                  f"unchanged and {left_out:.1f} with the store loop left out: storing by "
+                                  f"columns takes off a quarter to a third of the loop's {saved['store']:.1f} ns"),
     ]:
         text = " ".join((REPOSITORY / document).read_text().split())
         assert quote in text, (document, quote)
