@@ -6,11 +6,11 @@ one edit to ``_transition.py``: most make one loop over a chunk's episodes run n
 leave columns of ``out`` unwritten, three set another number of episodes per chunk. Two more, run
 only when named (``LAYOUT_VARIANTS``), store ``out`` (and the observations) column by column, as a
 structure-of-arrays layout would. An unchanged copy is the reference. In one process it times the
-transition (``step_batch``), its physics
-(``_advance``) and its outputs (``_finish_all``) of every copy on the same state of N episodes (a
-native vector env of the ``nominal`` scenario, seeded, after 1,000 steps of random actions, as
-``speed.py``'s split of the step, with zero commands), in rounds that take the copies in turn, so
-that a slow spell of the host hits them alike; each figure is the fastest round's.
+transition (``step_batch``), its physics (``_advance``) and its outputs (``_finish_all``) of every
+copy on the same state of N episodes (a native vector env of the ``nominal`` scenario, seeded, after
+1,000 steps of random actions, as ``speed.py``'s split of the step, with zero commands), in rounds
+that take the copies in turn, so that a slow spell of the host hits them alike; each figure is the
+fastest round's.
 
 What a loop costs is the reference's time less the variant's. That is an estimate, not a
 measurement of the loop alone: a loop that runs no iteration leaves the chunk's columns as it found
