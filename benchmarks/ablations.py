@@ -34,6 +34,7 @@ import math
 import shutil
 import sys
 import tempfile
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -94,6 +95,16 @@ def loop_left_out(name: str, part: str, anchor: str) -> Variant:
     return Variant(name, part, anchor, anchor.replace(_LOOP, "for k in range(0):", 1))
 
 
+_STORE_LOOP = (  # the store loop of _finish_chunk
+    "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs(\n"
+    "            i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], "
+    "omega_d[k],\n"
+    "            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], "
+    "sin_seen[k],\n"
+    "            cos_seen[k],\n        )\n"
+)
+
+
 VARIANTS = (
     loop_left_out("state load", "physics", "    for k in range(m):\n        th[k], al[k] = flat_states[4 * k]"),
     loop_left_out(
@@ -124,9 +135,7 @@ VARIANTS = (
         "reference, errors, reward, termination", "outputs",
         "    for k in range(m):\n        theta_d[k], omega_d[k], accel_d[k], error_theta[k]",
     ),
-    loop_left_out(
-        "store", "outputs", "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs("
-    ),
+    loop_left_out("store", "outputs", _STORE_LOOP),
     Variant(
         "out's state and measurement columns", "outputs",
         "    out[i, 0], out[i, 1], out[i, 2], out[i, 3] = states[i, 0], states[i, 1], states[i, 2], states[i, 3]\n"
@@ -146,14 +155,6 @@ VARIANTS = (
 )
 
 
-_STORE_LOOP = (
-    "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs(\n"
-    "            i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], "
-    "omega_d[k],\n"
-    "            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], "
-    "sin_seen[k],\n"
-    "            cos_seen[k],\n        )\n"
-)
 # What _store_outputs writes to each column of out and of the observations, episode k of the chunk.
 OUT_COLUMNS = (
     "states[k, 0]", "states[k, 1]", "states[k, 2]", "states[k, 3]", "estimator[k, 0]",
@@ -191,8 +192,8 @@ def stored_by_columns(name: str, observations: bool) -> Variant:
             f"            observations[k, {j}] = {value}\n"
             for j, value in enumerate(OBSERVATION_COLUMNS)
         )
-    indented = "".join(f"    {line}\n" for line in _STORE_LOOP.splitlines())
-    return Variant(name, "outputs", _STORE_LOOP, body + "    else:\n" + indented)
+    indexed = textwrap.indent(_STORE_LOOP, "    ")  # chunks of indexed episodes: the loop as it is
+    return Variant(name, "outputs", _STORE_LOOP, body + "    else:\n" + indexed)
 
 
 LAYOUT_VARIANTS = (
