@@ -31,6 +31,9 @@ from numba.core.registry import CPUDispatcher
 MACHINE_SCHEDULER_OPTION = "-enable-misched"
 """LLVM's command-line option that switches the machine instruction scheduler."""
 
+# each option the library sets: (its value while our kernels compile, LLVM's default)
+_SETTINGS = {MACHINE_SCHEDULER_OPTION: ("false", "true")}
+
 SCHEDULER_OFF_MACHINES = frozenset({"x86_64", "AMD64"})
 """``platform.machine()`` values on which the scheduler is turned off (where it was measured)."""
 
@@ -38,8 +41,9 @@ SCHEDULER_OFF_MACHINES = frozenset({"x86_64", "AMD64"})
 def library_llvm_options(machine: str | None = None) -> tuple[str, ...]:
     """The LLVM options rip_gym's kernels are compiled with on ``machine`` (``platform.machine()``
     when None), as :func:`machine_scheduler_off` sets them."""
-    on = (platform.machine() if machine is None else machine) in SCHEDULER_OFF_MACHINES
-    return (f"{MACHINE_SCHEDULER_OPTION}=false",) if on else ()
+    if (platform.machine() if machine is None else machine) not in SCHEDULER_OFF_MACHINES:
+        return ()
+    return tuple(f"{option}={value}" for option, (value, _) in _SETTINGS.items())
 
 
 _depth = [0]  # nesting of our compilations (a kernel compiles the kernels it calls inside its own)
@@ -64,7 +68,8 @@ def machine_scheduler_off(machine: str | None = None) -> Iterator[None]:
         finally:
             _depth[0] -= 1
             if options and _depth[0] == 0:
-                llvm.set_option("", f"{MACHINE_SCHEDULER_OPTION}=true")
+                for option, (_, default) in _SETTINGS.items():
+                    llvm.set_option("", f"{option}={default}")
 
 
 class SourceOrderDispatcher(CPUDispatcher):
