@@ -134,10 +134,11 @@ def ns_per_env_step(env: Any, actions: list[np.ndarray], seconds: float) -> floa
 def render(record: dict[str, Any]) -> str:
     """The report of a record of :func:`main`: each run's times, the median ratio and the fastest runs'."""
     baseline, n = record["baseline"], record["num_envs"]
+    runs = list(zip(record["baseline_ns"], record["tree_ns"]))
+    ratios = [after / before for before, after in runs]
     lines = [f"bit-equal steps: {record['same_steps']}"]
-    for before, after in zip(record["baseline_ns"], record["tree_ns"]):
-        lines.append(f"{baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {after / before:.3f}")
-    ratios = [after / before for before, after in zip(record["baseline_ns"], record["tree_ns"])]
+    for (before, after), ratio in zip(runs, ratios):
+        lines.append(f"{baseline}: {before:.1f} ns  this tree: {after:.1f} ns  ratio {ratio:.3f}")
     lines.append(
         f"median ratio (this tree / {baseline}) over {len(ratios)} alternating runs, N = {n}: "
         f"{statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
