@@ -14,6 +14,10 @@ instructions ran: numba's compiled code (no object file), numpy, libm, the C lib
 * ``rk4``: the RK4 loop alone (``speed._rk4_columns`` over one chunk of episodes of that env),
   per episode and RK4 step.
 
+``--sides rip`` counts ours alone (about half the time): the counts, unlike the times, hardly move
+between runs, so two such runs, before and after an edit of the working tree, compare it on a
+noisy host.
+
 Valgrind's virtual CPU has no AVX-512: numba compiles for it and numpy dispatches to it, so both
 sides run their AVX2 code (4 float64 lanes); on an AVX-512 host their native counts can differ.
 The children run with a scratch numba cache (nothing compiled for valgrind's CPU is kept), one
@@ -24,7 +28,7 @@ a fixed string hash seed (so that both runs of a pair do the same dictionary wor
 Usage::
 
     python benchmarks/instructions.py [--num-envs 8192] [--steps 200] [--rk4-steps 2000]
-        [--json docs/instructions.json]
+        [--sides rip cartpole rk4] [--json docs/instructions.json]
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ from typing import Any
 
 
 SIDES = ("rip", "cartpole", "rk4")
+_ENV_NAMES = {"rip": "rip_gym `nominal`", "cartpole": "CartPole"}  # the report's column headings
 GROUPS = ("compiled (numba)", "numpy", "libm", "C library", "Python", "other")
 SEED = 0  # of the warm-up's resets and random actions
 COMPILED_OBJECT = "???"  # valgrind's name for code outside any object file: numba's JIT code
@@ -158,43 +163,57 @@ def count(side: str, num_envs: int, steps: int, scratch: Path) -> tuple[int, dic
     return parse_callgrind(output.read_text())
 
 
-def measure(num_envs: int, steps: int, rk4_steps: int, workers: int = 2) -> dict[str, dict[str, float]]:
-    """Per :data:`SIDES`, :func:`per_step`: instructions per env step (``rk4``: per episode and RK4
-    step). A first uncounted run compiles everything into a scratch numba cache for valgrind's CPU,
-    so that both runs of each pair load the same code and neither compiles."""
+def measure(
+    num_envs: int, steps: int, rk4_steps: int, workers: int = 2, sides: tuple[str, ...] = SIDES
+) -> dict[str, dict[str, float]]:
+    """Per side of ``sides`` (some of :data:`SIDES`), :func:`per_step`: instructions per env step
+    (``rk4``: per episode and RK4 step). A first uncounted run compiles everything into a scratch
+    numba cache for valgrind's CPU, so that both runs of each pair load the same code and neither
+    compiles."""
     from rip_gym import _transition as tr
 
     with tempfile.TemporaryDirectory(prefix="rip_gym_instructions_") as directory:
         scratch = Path(directory)
         _valgrind(["--tool=none"], "prime", num_envs, 0, scratch)
         lengths = {"rip": steps, "cartpole": steps, "rk4": rk4_steps}
-        runs = [(side, length) for side in SIDES for length in (0, lengths[side])]
+        runs = [(side, length) for side in sides for length in (0, lengths[side])]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             counts = dict(zip(runs, pool.map(lambda run: count(run[0], num_envs, run[1], scratch), runs)))
     units = {"rip": steps * num_envs, "cartpole": steps * num_envs, "rk4": rk4_steps * tr._CHUNK}
-    return {side: per_step(counts[(side, 0)], counts[(side, lengths[side])], units[side]) for side in SIDES}
+    return {side: per_step(counts[(side, 0)], counts[(side, lengths[side])], units[side]) for side in sides}
 
 
 def markdown(record: Mapping[str, Any]) -> str:
-    """The report of a :func:`main` record."""
+    """The report of a :func:`main` record (of every side, or of those it counted)."""
     figures = record["instructions"]
     n = record["config"]["num_envs"]
+    envs = [side for side in ("rip", "cartpole") if side in figures]
     lines = [
         f"Instructions per env step at N = {n} ({record['valgrind']}, git {record['git']}, "
         f"{record['config']['steps']} steps after the warm-up):",
         "",
-        "| where | rip_gym `nominal` | CartPole |",
-        "|---|---:|---:|",
     ]
-    for group in ("total", *GROUPS):
-        rip, cartpole = (round(figures[side][group]) for side in ("rip", "cartpole"))  # round(-0.3) is 0
-        lines.append(f"| {group} | {rip} | {cartpole} |")
-    lines += [
-        "",
-        f"rip_gym / CartPole: {figures['rip']['total'] / figures['cartpole']['total']:.2f}x the instructions. "
-        f"The RK4 loop alone: {figures['rk4']['total']:.0f} instructions per episode and RK4 step.",
-    ]
-    return "\n".join(lines) + "\n"
+    if envs:
+        lines += [
+            "| where |" + "".join(f" {_ENV_NAMES[side]} |" for side in envs),
+            "|---|" + "---:|" * len(envs),
+        ]
+        for group in ("total", *GROUPS):
+            # round(-0.3) is 0
+            lines.append(f"| {group} |" + "".join(f" {round(figures[side][group])} |" for side in envs))
+        lines.append("")
+    sentences = []
+    if len(envs) == 2:
+        sentences.append(
+            f"rip_gym / CartPole: {figures['rip']['total'] / figures['cartpole']['total']:.2f}x the instructions."
+        )
+    if "rk4" in figures:
+        sentences.append(
+            f"The RK4 loop alone: {figures['rk4']['total']:.0f} instructions per episode and RK4 step."
+        )
+    if sentences:
+        lines.append(" ".join(sentences))
+    return "\n".join(lines).rstrip("\n") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -202,9 +221,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-envs", type=int, default=8192, help="sub-envs N of both vector envs")
     parser.add_argument("--steps", type=int, default=200, help="env steps counted after the warm-up")
     parser.add_argument("--rk4-steps", type=int, default=2000, help="RK4 steps of the RK4 loop counted")
+    parser.add_argument(
+        "--sides", nargs="+", choices=SIDES, default=list(SIDES), help="what to count (default: all three)"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the record here")
     parser.add_argument("--child", choices=(*SIDES, "prime"), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    sides = tuple(side for side in SIDES if side in args.sides)  # in SIDES' order, each once
     if args.num_envs < 1 or args.steps < 0 or (args.child is None and min(args.steps, args.rk4_steps) < 1):
         parser.error(
             f"--num-envs, --steps and --rk4-steps must be >= 1; got {args.num_envs}, {args.steps} and {args.rk4_steps}"
@@ -218,9 +241,12 @@ def main(argv: list[str] | None = None) -> int:
     import speed  # this script's folder is the first entry of sys.path
     version = subprocess.run([valgrind, "--version"], capture_output=True, text=True, check=False).stdout.strip()
     record = {
-        "instructions": measure(args.num_envs, args.steps, args.rk4_steps),
+        "instructions": measure(args.num_envs, args.steps, args.rk4_steps, sides=sides),
         "valgrind": version,
-        "config": {"num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED},
+        "config": {
+            "num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED,
+            "sides": list(sides),
+        },
         **speed.provenance("instructions.py", argv),
     }
     return speed.publish(record, markdown, args.json)

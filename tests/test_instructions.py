@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 
 import pytest
 from conftest import REPOSITORY, load_benchmark
@@ -96,6 +97,46 @@ def test_markdown_reports_the_ratio(instructions) -> None:  # type: ignore[no-un
     assert "1.50x the instructions" in text and "165 instructions per episode" in text
 
 
+def test_markdown_of_some_sides_reports_what_was_counted(instructions) -> None:  # type: ignore[no-untyped-def]
+    side = dict.fromkeys(("total", *instructions.GROUPS), 0.0)
+    record = {
+        "instructions": {"rip": {**side, "total": 481.6, "numpy": 5.2}},
+        "valgrind": "valgrind-3.19.0", "git": "abc1234", "config": {"num_envs": 8192, "steps": 50},
+    }
+    text = instructions.markdown(record)
+    assert "| where | rip_gym `nominal` |\n|---|---:|\n| total | 482 |\n" in text
+    assert "| numpy | 5 |" in text and "CartPole" not in text and "RK4" not in text
+    record["instructions"] = {"rk4": {**side, "total": 171.0}}
+    text = instructions.markdown(record)
+    assert "| where |" not in text and text.endswith("171 instructions per episode and RK4 step.\n")
+
+
+def test_main_counts_the_sides_asked_for_in_their_order(  # type: ignore[no-untyped-def]
+    instructions, monkeypatch, tmp_path
+) -> None:
+    asked = []
+
+    def measure(num_envs, steps, rk4_steps, workers=2, sides=instructions.SIDES):  # type: ignore[no-untyped-def]
+        asked.append(sides)
+        return {name: dict.fromkeys(("total", *instructions.GROUPS), 1.0) for name in sides}
+
+    monkeypatch.syspath_prepend(str(REPOSITORY / "benchmarks"))  # the script imports speed from there
+    monkeypatch.setattr(instructions.shutil, "which", lambda name: "/usr/bin/valgrind")
+    run = subprocess.run  # the git calls of the record's provenance run as they are
+
+    def run_valgrind_version(command, **options):  # type: ignore[no-untyped-def]
+        if command[0] != "/usr/bin/valgrind":
+            return run(command, **options)
+        return subprocess.CompletedProcess(command, 0, "valgrind-3.19.0\n", "")
+
+    monkeypatch.setattr(subprocess, "run", run_valgrind_version)
+    monkeypatch.setattr(instructions, "measure", measure)
+    assert instructions.main(["--sides", "rk4", "rip", "rk4", "--json", str(tmp_path / "record.json")]) == 0
+    record = json.loads((tmp_path / "record.json").read_text())
+    assert asked == [("rip", "rk4")] and record["config"]["sides"] == ["rip", "rk4"]
+    assert set(record["instructions"]) == {"rip", "rk4"}
+
+
 def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-untyped-def]
     instructions, monkeypatch, capsys
 ) -> None:
@@ -106,6 +147,9 @@ def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-
     with pytest.raises(SystemExit):
         instructions.main(["--steps", "0"])
     assert "--rk4-steps must be >= 1; got 8192, 0 and 2000" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        instructions.main(["--sides", "pendulum"])
+    assert "--sides: invalid choice: 'pendulum'" in capsys.readouterr().err
 
 
 def test_the_recorded_counts_are_the_readmes(instructions) -> None:  # type: ignore[no-untyped-def]
