@@ -324,23 +324,31 @@ def command_line(module: str, argv: Sequence[str] | None) -> list[str]:
     return list(sys.argv) if argv is None else ["python", "-m", module, *argv]
 
 
+# The tracked files whose edits leave what the code computes as it is: the records and the prose.
+_NOT_CODE = (":(top,exclude)docs", ":(top,exclude,glob)**/*.md")
+
+
 def git_revision(cwd: str | os.PathLike[str] | None = None) -> str:
     """``git rev-parse --short HEAD`` of the repository holding ``cwd`` (default: this package's
-    directory), or ``"unknown"`` outside a repository or without git."""
+    directory), with ``-dirty`` appended if a tracked file other than the records in ``docs/`` and
+    the Markdown files differs from that revision (the code that ran is then not the revision's
+    alone), or ``"unknown"`` outside a repository or without git."""
     directory = Path(__file__).resolve().parent if cwd is None else Path(cwd)
-    try:
-        result = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=directory,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=False,
-        )
-    except (OSError, subprocess.SubprocessError):
+
+    def git(*arguments: str) -> subprocess.CompletedProcess[str] | None:
+        try:
+            return subprocess.run(
+                ["git", *arguments], cwd=directory, capture_output=True, text=True, timeout=10, check=False
+            )
+        except (OSError, subprocess.SubprocessError):
+            return None
+
+    head = git("rev-parse", "--short", "HEAD")
+    if head is None or head.returncode != 0 or not head.stdout.strip():
         return "unknown"
-    revision = result.stdout.strip()
-    return revision if result.returncode == 0 and revision else "unknown"
+    changes = git("status", "--porcelain", "--untracked-files=no", "--", ":/", *_NOT_CODE)
+    dirty = changes is None or changes.returncode != 0 or bool(changes.stdout.strip())
+    return head.stdout.strip() + ("-dirty" if dirty else "")
 
 
 def break_wraps(time: Any, angle: Any, jump: float = math.pi) -> tuple[np.ndarray, np.ndarray]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -112,17 +113,30 @@ def test_atomic_text_and_figure(tmp_path: Path) -> None:
 
 def test_git_revision(tmp_path: Path) -> None:
     assert common.git_revision(tmp_path) == "unknown"
-    try:
-        expected = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=Path(common.__file__).parent,
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        expected = "unknown"
-    assert common.git_revision() == expected
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+
+    def git(*arguments: str) -> str:
+        command = ["git", "-c", "user.name=test", "-c", "user.email=test@example.invalid", *arguments]
+        return subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, check=True).stdout.strip()
+
+    git("init", "--quiet")
+    for name, text in {"code.py": "x = 1\n", "README.md": "# r\n", "docs/record.json": "{}\n"}.items():
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        (tmp_path / name).write_text(text)
+    git("add", ".")
+    git("commit", "--quiet", "-m", "first")
+    head = git("rev-parse", "--short", "HEAD")
+    (tmp_path / "docs").joinpath("new.json").write_text("{}\n")  # untracked
+    (tmp_path / "README.md").write_text("# r, changed\n")
+    (tmp_path / "docs" / "record.json").write_text('{"a": 1}\n')
+    assert common.git_revision(tmp_path) == head == common.git_revision(tmp_path / "docs")
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert common.git_revision(tmp_path / "docs") == f"{head}-dirty"
+    git("add", "code.py")  # staged, not committed
+    assert common.git_revision(tmp_path) == f"{head}-dirty"
+    git("commit", "--quiet", "-m", "second")
+    assert common.git_revision(tmp_path) == git("rev-parse", "--short", "HEAD") != head
 
 
 def test_help_comes_from_the_field_docstrings(capsys: pytest.CaptureFixture[str]) -> None:
