@@ -15,9 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +23,8 @@ import numpy as np
 
 import rip_gym
 from baselines.policies import EIDLQRPolicy, EnergySwingUpPolicy
+from experiments.common import atomic_write, atomic_write_text, git_revision
+
 
 def run_episode(env_id: str, scenario: str, seed: int, frames: list[np.ndarray] | None) -> dict[str, Any]:
     render_mode = "rgb_array" if frames is not None else None
@@ -62,25 +61,6 @@ def run_episode(env_id: str, scenario: str, seed: int, frames: list[np.ndarray] 
     }
 
 
-def _git_revision() -> str:
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def _atomic_write(path: Path, write: Any) -> None:
-    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=path.suffix, delete=False) as handle:
-        temporary = Path(handle.name)
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
 def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
     import matplotlib
 
@@ -104,7 +84,7 @@ def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
             for row in axes[:, column]:
                 row.axvline(result["tracking_start"], color="k", lw=0.5, ls=":")
     figure.tight_layout()
-    _atomic_write(path, lambda target: figure.savefig(target, dpi=110, format="png"))
+    atomic_write(path, lambda stream: figure.savefig(stream, dpi=110, format="png"), binary=True)
     plt.close(figure)
 
 
@@ -131,17 +111,17 @@ def main(argv: list[str] | None = None) -> int:
         import matplotlib.pyplot as plt
 
         strip = np.concatenate([np.concatenate(frames[i : i + 4], axis=1) for i in range(0, len(frames) - 3, 4)])
-        _atomic_write(args.out / "frames.png", lambda target: plt.imsave(target, strip, format="png"))
+        atomic_write(args.out / "frames.png", lambda stream: plt.imsave(stream, strip, format="png"), binary=True)
     summary = {
         "scenario": rip_gym.get_scenario(args.scenario).to_dict(),
         "seed": args.seed,
-        "git": _git_revision(),
+        "git": git_revision(),
         "episodes": {
             env_id: {key: value for key, value in result.items() if key != "log"}
             for env_id, result in results.items()
         },
     }
-    _atomic_write(args.out / "demo.json", lambda target: target.write_text(json.dumps(summary, indent=2)))
+    atomic_write_text(args.out / "demo.json", json.dumps(summary, indent=2))
     for env_id, episode in summary["episodes"].items():
         if episode["tracking_start"] is None:
             tracking = "never caught (no tracking phase)"

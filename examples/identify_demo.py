@@ -20,15 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import rip_gym
+from experiments.common import atomic_write_text, git_revision
 from rip_gym import identify
 
 HIDDEN_PLANT = rip_gym.QubeServo2Params().replace(
@@ -64,14 +62,6 @@ def record(voltage: np.ndarray, state: list[float], seed: int) -> identify.Log:
     )
 
 
-def _git_revision() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="output directory")
@@ -102,11 +92,9 @@ def main(argv: list[str] | None = None) -> int:
         },
         "noise": NOISE,
         "seed": args.seed,
-        "git": _git_revision(),
+        "git": git_revision(),
     }
-    with tempfile.NamedTemporaryFile("w", dir=args.out, suffix=".json", delete=False) as handle:
-        json.dump(report, handle, indent=2)
-    os.replace(handle.name, args.out / "identify.json")
+    atomic_write_text(args.out / "identify.json", json.dumps(report, indent=2))
     print("| parameter | true | start | fitted | error |")
     print("|---|---|---|---|---|")
     for name in names:
