@@ -14,9 +14,9 @@ instructions ran: numba's compiled code (no object file), numpy, libm, the C lib
 * ``rk4``: the RK4 loop alone (``speed._rk4_columns`` over one chunk of episodes of that env),
   per episode and RK4 step.
 
-``--sides rip`` counts ours alone (about half the time): the counts, unlike the times, hardly move
-between runs, so two such runs, before and after an edit of the working tree, compare it on a
-noisy host.
+``--sides rip`` counts ours alone (two of the six counted valgrind runs): the counts, unlike the
+times, hardly move between runs, so two such runs, before and after an edit of the working tree,
+compare it on a noisy host.
 
 Valgrind's virtual CPU has no AVX-512: numba compiles for it and numpy dispatches to it, so both
 sides run their AVX2 code (4 float64 lanes); on an AVX-512 host their native counts can differ.
