@@ -16,7 +16,11 @@ instructions ran: numba's compiled code (no object file), numpy, libm, the C lib
 
 ``--sides rip`` counts ours alone (two of the six counted valgrind runs): the counts, unlike the
 times, hardly move between runs, so two such runs, before and after an edit of the working tree,
-compare it on a noisy host.
+compare it on a noisy host. ``--variants NAME ...`` also counts ours with each named variant of
+``benchmarks/ablations.py`` (a copy of this working tree's ``rip_gym`` with one loop of the
+transition made to run no iteration, or another edit; two more runs each): what leaving out a
+loop saves, counted rather than timed. As with the times there, the loops after one left out
+compute on the values it left, and the episodes, their ends and restarts, can take another course.
 
 Valgrind's virtual CPU has no AVX-512: numba compiles for it and numpy dispatches to it, so both
 sides run their AVX2 code (4 float64 lanes); on an AVX-512 host their native counts can differ.
@@ -28,7 +32,7 @@ a fixed string hash seed (so that both runs of a pair do the same dictionary wor
 Usage::
 
     python benchmarks/instructions.py [--num-envs 8192] [--steps 200] [--rk4-steps 2000]
-        [--sides rip cartpole rk4] [--json docs/instructions.json]
+        [--sides rip cartpole rk4] [--variants NAME ...] [--json docs/instructions.json]
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ from typing import Any
 SIDES = ("rip", "cartpole", "rk4")
 _ENV_NAMES = {"rip": "rip_gym `nominal`", "cartpole": "CartPole"}  # the report's column headings
 GROUPS = ("compiled (numba)", "numpy", "libm", "C library", "Python", "other")
+COMPILED_GROUP = GROUPS[0]
 SEED = 0  # of the warm-up's resets and random actions
 COMPILED_OBJECT = "???"  # valgrind's name for code outside any object file: numba's JIT code
 _NAMED = re.compile(r"^\((?P<id>\d+)\)(?: (?P<name>.*))?$")
@@ -145,10 +150,16 @@ def run_child(side: str, num_envs: int, steps: int) -> None:
     envs.close()
 
 
-def _valgrind(options: list[str], side: str, num_envs: int, steps: int, scratch: Path) -> None:
-    """One child run of ``side`` under valgrind with ``options``, its numba cache in ``scratch``."""
+def _valgrind(
+    options: list[str], side: str, num_envs: int, steps: int, scratch: Path, source: Path | None = None
+) -> None:
+    """One child run of ``side`` under valgrind with ``options``, its numba cache in ``scratch``
+    (``source``: a folder whose copy of ``rip_gym`` the child imports instead of this working
+    tree's)."""
     environment = {**os.environ, "NUMBA_CACHE_DIR": str(scratch / "numba"), "OPENBLAS_NUM_THREADS": "1",
                    "OMP_NUM_THREADS": "1", "PYTHONHASHSEED": "0"}
+    if source is not None:
+        environment["PYTHONPATH"] = os.pathsep.join(filter(None, (str(source), os.environ.get("PYTHONPATH"))))
     command = ["valgrind", *options, "--smc-check=all-non-file", sys.executable, str(Path(__file__).resolve()),
                "--child", side, "--num-envs", str(num_envs), "--steps", str(steps)]
     result = subprocess.run(command, env=environment, capture_output=True, text=True, check=False)
@@ -156,10 +167,13 @@ def _valgrind(options: list[str], side: str, num_envs: int, steps: int, scratch:
         raise RuntimeError(f"valgrind run of {side} ({steps} steps) failed:\n{result.stderr[-3000:]}")
 
 
-def count(side: str, num_envs: int, steps: int, scratch: Path) -> tuple[int, dict[str, int]]:
-    """:func:`parse_callgrind` of one child run of ``side`` under valgrind's callgrind."""
-    output = scratch / f"callgrind.{side}.{steps}"
-    _valgrind(["--tool=callgrind", f"--callgrind-out-file={output}"], side, num_envs, steps, scratch)
+def count(
+    side: str, num_envs: int, steps: int, scratch: Path, source: Path | None = None
+) -> tuple[int, dict[str, int]]:
+    """:func:`parse_callgrind` of one child run of ``side`` under valgrind's callgrind (``source``:
+    as in :func:`_valgrind`)."""
+    output = scratch / f"callgrind.{side}.{steps}{'' if source is None else '.' + source.name}"
+    _valgrind(["--tool=callgrind", f"--callgrind-out-file={output}"], side, num_envs, steps, scratch, source)
     return parse_callgrind(output.read_text())
 
 
@@ -181,6 +195,51 @@ def measure(
             counts = dict(zip(runs, pool.map(lambda run: count(run[0], num_envs, run[1], scratch), runs)))
     units = {"rip": steps * num_envs, "cartpole": steps * num_envs, "rk4": rk4_steps * tr._CHUNK}
     return {side: per_step(counts[(side, 0)], counts[(side, lengths[side])], units[side]) for side in sides}
+
+
+def measure_variants(
+    names: list[str], num_envs: int, steps: int, workers: int = 2
+) -> dict[str, dict[str, float]]:
+    """Per variant of ``benchmarks/ablations.py`` named in ``names``, :func:`per_step` of ours
+    (the ``rip`` side) with its copy of ``rip_gym``: each copy is exported into a scratch folder,
+    compiled there by an uncounted run, then counted as the ``rip`` side is."""
+    import ablations  # this script's folder is the first entry of sys.path
+
+    variants = ablations.select(names)
+    with tempfile.TemporaryDirectory(prefix="rip_gym_instructions_variants_") as directory:
+        scratch = Path(directory)
+        sources = {}
+        for index, variant in enumerate(variants):
+            source = scratch / f"variant{index}"
+            source.mkdir()
+            ablations.export_variant(variant, source, "rip_gym")
+            sources[variant.name] = source
+        runs = [(name, length) for name in sources for length in (0, steps)]
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(lambda source: _valgrind(["--tool=none"], "prime", num_envs, 0, scratch, source),
+                          sources.values()))
+            counts = dict(zip(runs, pool.map(
+                lambda run: count("rip", num_envs, run[1], scratch, sources[run[0]]), runs
+            )))
+    return {name: per_step(counts[(name, 0)], counts[(name, steps)], steps * num_envs) for name in sources}
+
+
+def _variants_section(record: Mapping[str, Any]) -> list[str]:
+    """The report's table of the variants counted, beside ours unchanged."""
+    reference = record["instructions"]["rip"]
+    lines = [
+        "",
+        "Ours with each variant of `benchmarks/ablations.py` (one loop of the transition left out, or "
+        "another edit), per env step:",
+        "",
+        "| variant | compiled (numba) | total | compiled, saved |",
+        "|---|---:|---:|---:|",
+        f"| none (unchanged) | {reference[COMPILED_GROUP]:.1f} | {reference['total']:.1f} | |",
+    ]
+    for name, figures in record["variants"].items():
+        saved = reference[COMPILED_GROUP] - figures[COMPILED_GROUP]
+        lines.append(f"| {name} | {figures[COMPILED_GROUP]:.1f} | {figures['total']:.1f} | {saved:.1f} |")
+    return lines
 
 
 def markdown(record: Mapping[str, Any]) -> str:
@@ -213,6 +272,8 @@ def markdown(record: Mapping[str, Any]) -> str:
         )
     if sentences:
         lines.append(" ".join(sentences))
+    if record.get("variants"):
+        lines += _variants_section(record)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 
@@ -223,6 +284,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rk4-steps", type=int, default=2000, help="RK4 steps of the RK4 loop counted")
     parser.add_argument(
         "--sides", nargs="+", choices=SIDES, default=list(SIDES), help="what to count (default: all three)"
+    )
+    parser.add_argument(
+        "--variants", nargs="+", default=[], metavar="NAME",
+        help="also count ours with each of these variants of benchmarks/ablations.py (needs the rip side)",
     )
     parser.add_argument("--json", type=Path, default=None, help="also write the record here")
     parser.add_argument("--child", choices=(*SIDES, "prime"), default=None, help=argparse.SUPPRESS)
@@ -235,6 +300,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.child is not None:
         run_child(args.child, args.num_envs, args.steps)
         return 0
+    if args.variants:
+        if "rip" not in sides:
+            parser.error(f"--variants: they are compared with the rip side; got --sides {' '.join(sides)}")
+        import ablations  # this script's folder is the first entry of sys.path
+
+        try:
+            ablations.select(args.variants)
+        except ValueError as error:
+            parser.error(f"--{error}")
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         parser.error("valgrind: not found on PATH; install it (Debian: apt install valgrind)")
@@ -242,10 +316,11 @@ def main(argv: list[str] | None = None) -> int:
     version = subprocess.run([valgrind, "--version"], capture_output=True, text=True, check=False).stdout.strip()
     record = {
         "instructions": measure(args.num_envs, args.steps, args.rk4_steps, sides=sides),
+        "variants": measure_variants(args.variants, args.num_envs, args.steps) if args.variants else {},
         "valgrind": version,
         "config": {
             "num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED,
-            "sides": list(sides),
+            "sides": list(sides), "variants": list(args.variants),
         },
         **speed.provenance("instructions.py", argv),
     }

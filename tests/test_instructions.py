@@ -131,10 +131,57 @@ def test_main_counts_the_sides_asked_for_in_their_order(  # type: ignore[no-unty
 
     monkeypatch.setattr(subprocess, "run", run_valgrind_version)
     monkeypatch.setattr(instructions, "measure", measure)
+    monkeypatch.setattr(
+        instructions, "measure_variants",
+        lambda names, num_envs, steps: {name: dict.fromkeys(("total", *instructions.GROUPS), 0.5) for name in names},
+    )
     assert instructions.main(["--sides", "rk4", "rip", "rk4", "--json", str(tmp_path / "record.json")]) == 0
     record = json.loads((tmp_path / "record.json").read_text())
     assert asked == [("rip", "rk4")] and record["config"]["sides"] == ["rip", "rk4"]
-    assert set(record["instructions"]) == {"rip", "rk4"}
+    assert set(record["instructions"]) == {"rip", "rk4"} and record["variants"] == {}
+    assert instructions.main(["--sides", "rip", "--variants", "store", "--json", str(tmp_path / "record.json")]) == 0
+    record = json.loads((tmp_path / "record.json").read_text())
+    assert record["config"]["variants"] == ["store"] and record["variants"]["store"]["total"] == 0.5
+
+
+def test_markdown_reports_each_variant_beside_ours_unchanged(instructions) -> None:  # type: ignore[no-untyped-def]
+    side = dict.fromkeys(("total", *instructions.GROUPS), 0.0)
+    record = {
+        "instructions": {"rip": {**side, "total": 487.5, "compiled (numba)": 470.6}},
+        "variants": {"store": {**side, "total": 414.0, "compiled (numba)": 397.4}},
+        "valgrind": "valgrind-3.19.0", "git": "abc1234", "config": {"num_envs": 1024, "steps": 50},
+    }
+    text = instructions.markdown(record)
+    assert "| none (unchanged) | 470.6 | 487.5 | |\n| store | 397.4 | 414.0 | 73.2 |\n" in text
+
+
+def test_measure_variants_counts_each_exported_copy(  # type: ignore[no-untyped-def]
+    instructions, monkeypatch
+) -> None:
+    """Each variant is exported with its edit, compiled by an uncounted run and counted twice as
+    ours, from its own copy; here the counts say whether the copy still has the store loop."""
+    ablations = load_benchmark("ablations")
+    monkeypatch.syspath_prepend(str(REPOSITORY / "benchmarks"))
+    store = next(variant for variant in ablations.VARIANTS if variant.name == "store")
+    primed = []
+
+    def valgrind(options, side, num_envs, steps, scratch, source=None):  # type: ignore[no-untyped-def]
+        primed.append((options, side, source.name))
+
+    def count(side, num_envs, steps, scratch, source=None):  # type: ignore[no-untyped-def]
+        assert side == "rip" and num_envs == 16
+        has_store_loop = store.anchor in (source / "rip_gym" / "_transition.py").read_text()
+        per_step = 100 if has_store_loop else 60
+        return 1000 + per_step * steps * num_envs, {"???": 900 + per_step * steps * num_envs}
+
+    monkeypatch.setattr(instructions, "_valgrind", valgrind)
+    monkeypatch.setattr(instructions, "count", count)
+    figures = instructions.measure_variants(["store", "commit"], 16, 5)
+    assert sorted(primed) == [(["--tool=none"], "prime", "variant0"), (["--tool=none"], "prime", "variant1")]
+    assert figures["store"]["total"] == 60.0 and figures["store"]["compiled (numba)"] == 60.0
+    assert figures["commit"]["total"] == 100.0
+    with pytest.raises(ValueError, match="unknown \\['pendulum'\\]"):
+        instructions.measure_variants(["pendulum"], 16, 5)
 
 
 def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-untyped-def]
@@ -150,6 +197,14 @@ def test_main_explains_a_missing_valgrind_and_bad_arguments(  # type: ignore[no-
     with pytest.raises(SystemExit):
         instructions.main(["--sides", "pendulum"])
     assert "--sides: invalid choice: 'pendulum'" in capsys.readouterr().err
+    monkeypatch.setattr(instructions.shutil, "which", lambda name: "/usr/bin/valgrind")
+    monkeypatch.syspath_prepend(str(REPOSITORY / "benchmarks"))
+    with pytest.raises(SystemExit):
+        instructions.main(["--sides", "cartpole", "--variants", "store"])
+    assert "--variants: they are compared with the rip side; got --sides cartpole" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        instructions.main(["--sides", "rip", "--variants", "store", "pendulum"])
+    assert "--variants: expected names among" in capsys.readouterr().err
 
 
 def test_the_recorded_counts_are_the_readmes(instructions) -> None:  # type: ignore[no-untyped-def]
