@@ -219,3 +219,19 @@ def test_the_recorded_counts_are_the_readmes(instructions) -> None:  # type: ign
     assert f"git {record['git']}) ours executes {rip} instructions per env step" in readme
     assert f"and CartPole's {cartpole} (" in readme
     assert f"The RK4 loop alone executes {rk4} per episode step" in readme
+
+
+def test_the_recorded_store_count_is_the_readmes(instructions) -> None:  # type: ignore[no-untyped-def]
+    """docs/instructions-store.json is a record of ``--variants store`` (its report renders) and the
+    README and docs/speed-history.md quote its command and what the store loop executes."""
+    record = json.loads((REPOSITORY / "docs" / "instructions-store.json").read_text())
+    text = instructions.markdown(record)
+    compiled = record["instructions"]["rip"]["compiled (numba)"]
+    saved = compiled - record["variants"]["store"]["compiled (numba)"]
+    assert f"| store | {compiled - saved:.1f} |" in text
+    n = record["config"]["num_envs"]
+    quote = f"executes {saved:.1f} of the compiled step's {compiled:.1f} instructions per env step at N = {n}"
+    for name in ("README.md", "docs/speed-history.md"):
+        document = " ".join((REPOSITORY / name).read_text().split())
+        assert f"`{record['command']}`" in document and quote in document, name
+        assert f"instructions-store.json), git {record['git']}" in document, name
