@@ -293,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--child", choices=(*SIDES, "prime"), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     sides = tuple(side for side in SIDES if side in args.sides)  # in SIDES' order, each once
+    variants = list(dict.fromkeys(args.variants))  # each once, in the order given
     if args.num_envs < 1 or args.steps < 0 or (args.child is None and min(args.steps, args.rk4_steps) < 1):
         parser.error(
             f"--num-envs, --steps and --rk4-steps must be >= 1; got {args.num_envs}, {args.steps} and {args.rk4_steps}"
@@ -300,13 +301,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.child is not None:
         run_child(args.child, args.num_envs, args.steps)
         return 0
-    if args.variants:
+    if variants:
         if "rip" not in sides:
             parser.error(f"--variants: they are compared with the rip side; got --sides {' '.join(sides)}")
         import ablations  # this script's folder is the first entry of sys.path
 
         try:
-            ablations.select(args.variants)
+            ablations.select(variants)
         except ValueError as error:
             parser.error(f"--{error}")
     valgrind = shutil.which("valgrind")
@@ -316,11 +317,11 @@ def main(argv: list[str] | None = None) -> int:
     version = subprocess.run([valgrind, "--version"], capture_output=True, text=True, check=False).stdout.strip()
     record = {
         "instructions": measure(args.num_envs, args.steps, args.rk4_steps, sides=sides),
-        "variants": measure_variants(args.variants, args.num_envs, args.steps) if args.variants else {},
+        "variants": measure_variants(variants, args.num_envs, args.steps) if variants else {},
         "valgrind": version,
         "config": {
             "num_envs": args.num_envs, "steps": args.steps, "rk4_steps": args.rk4_steps, "seed": SEED,
-            "sides": list(sides), "variants": list(args.variants),
+            "sides": list(sides), "variants": variants,
         },
         **speed.provenance("instructions.py", argv),
     }

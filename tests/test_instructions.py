@@ -139,9 +139,11 @@ def test_main_counts_the_sides_asked_for_in_their_order(  # type: ignore[no-unty
     record = json.loads((tmp_path / "record.json").read_text())
     assert asked == [("rip", "rk4")] and record["config"]["sides"] == ["rip", "rk4"]
     assert set(record["instructions"]) == {"rip", "rk4"} and record["variants"] == {}
-    assert instructions.main(["--sides", "rip", "--variants", "store", "--json", str(tmp_path / "record.json")]) == 0
+    arguments = ["--sides", "rip", "--variants", "store", "commit", "store", "--json", str(tmp_path / "record.json")]
+    assert instructions.main(arguments) == 0
     record = json.loads((tmp_path / "record.json").read_text())
-    assert record["config"]["variants"] == ["store"] and record["variants"]["store"]["total"] == 0.5
+    assert record["config"]["variants"] == ["store", "commit"] and list(record["variants"]) == ["store", "commit"]
+    assert record["variants"]["store"]["total"] == 0.5
 
 
 def test_markdown_reports_each_variant_beside_ours_unchanged(instructions) -> None:  # type: ignore[no-untyped-def]
