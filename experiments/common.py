@@ -346,7 +346,7 @@ def git_revision(cwd: str | os.PathLike[str] | None = None) -> str:
     head = git("rev-parse", "--short", "HEAD")
     if head is None or head.returncode != 0 or not head.stdout.strip():
         return "unknown"
-    changes = git("status", "--porcelain", "--untracked-files=no", "--", ":/", *_NOT_CODE)
+    changes = git("--no-optional-locks", "status", "--porcelain", "--untracked-files=no", "--", ":/", *_NOT_CODE)
     dirty = changes is None or changes.returncode != 0 or bool(changes.stdout.strip())
     return head.stdout.strip() + ("-dirty" if dirty else "")
 
