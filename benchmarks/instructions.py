@@ -216,7 +216,9 @@ def measure_variants(
             sources[variant.name] = source
         runs = [(name, length) for name in sources for length in (0, steps)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(lambda source: _valgrind(["--tool=none"], "prime", num_envs, 0, scratch, source),
+            # the rip side's warm-up compiles all a variant's counted runs load (not "prime", which
+            # would compile speed.py's RK4 loop study again, for nothing counted here)
+            list(pool.map(lambda source: _valgrind(["--tool=none"], "rip", num_envs, 0, scratch, source),
                           sources.values()))
             counts = dict(zip(runs, pool.map(
                 lambda run: count("rip", num_envs, run[1], scratch, sources[run[0]]), runs

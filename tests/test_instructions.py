@@ -179,7 +179,7 @@ def test_measure_variants_counts_each_exported_copy(  # type: ignore[no-untyped-
     monkeypatch.setattr(instructions, "_valgrind", valgrind)
     monkeypatch.setattr(instructions, "count", count)
     figures = instructions.measure_variants(["store", "commit"], 16, 5)
-    assert sorted(primed) == [(["--tool=none"], "prime", "variant0"), (["--tool=none"], "prime", "variant1")]
+    assert sorted(primed) == [(["--tool=none"], "rip", "variant0"), (["--tool=none"], "rip", "variant1")]
     assert figures["store"]["total"] == 60.0 and figures["store"]["compiled (numba)"] == 60.0
     assert figures["commit"]["total"] == 100.0
     with pytest.raises(ValueError, match="unknown \\['pendulum'\\]"):
@@ -230,7 +230,7 @@ def test_the_recorded_store_count_is_the_readmes(instructions) -> None:  # type:
     text = instructions.markdown(record)
     compiled = record["instructions"]["rip"]["compiled (numba)"]
     saved = compiled - record["variants"]["store"]["compiled (numba)"]
-    assert f"| store | {compiled - saved:.1f} |" in text
+    assert f"| store | {record['variants']['store']['compiled (numba)']:.1f} |" in text
     n = record["config"]["num_envs"]
     quote = f"executes {saved:.1f} of the compiled step's {compiled:.1f} instructions per env step at N = {n}"
     for name in ("README.md", "docs/speed-history.md"):
