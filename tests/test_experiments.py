@@ -137,6 +137,11 @@ def test_git_revision(tmp_path: Path) -> None:
     assert common.git_revision(tmp_path) == f"{head}-dirty"
     git("commit", "--quiet", "-m", "second")
     assert common.git_revision(tmp_path) == git("rev-parse", "--short", "HEAD") != head
+    # by default, the repository holding the experiments package (this one, or none)
+    package = Path(common.__file__).parent
+    found = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=package, capture_output=True, text=True)
+    expected = found.stdout.strip() if found.returncode == 0 else "unknown"
+    assert common.git_revision() in {expected, f"{expected}-dirty"} and common.git_revision() == common.git_revision(package)
 
 
 def test_help_comes_from_the_field_docstrings(capsys: pytest.CaptureFixture[str]) -> None:
