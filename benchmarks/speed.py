@@ -739,6 +739,16 @@ def _wide_vectors_section(
     return ["", "### With 512-bit vectors", "", text + "."]
 
 
+def arithmetic_ceiling(record: dict[str, Any]) -> float | None:
+    """CartPole's time per env step at the arithmetic limit's N over that limit: the ratio against
+    CartPole that our vector env would reach at the limit, with nothing else to do (None when the
+    record has no CartPole run at that N). Loads, stores and the Python come on top, so the ratio
+    measured is lower."""
+    limit = record["limit"]
+    cartpole = record["rates"].get(f"cartpole_vec_{limit['num_envs']}")
+    return 1e9 / cartpole / limit["limit_ns_per_step"] if cartpole else None
+
+
 def markdown(record: dict[str, Any]) -> str:
     """docs/benchmarks.md from a run's record."""
     lines = [
@@ -797,7 +807,8 @@ def markdown(record: dict[str, Any]) -> str:
         f"and cosine ({limit['libm_sincos_ns']:.1f} ns a pair, not vectorizable) the limit alone would "
         f"be {limit['libm_limit_ns_per_step']:.1f} ns."
         + (f" CartPole's vector env at this N takes {1e9 / cartpole:.1f} ns per env step, everything included "
-           "(measured above)." if cartpole else ""),
+           f"(measured above): a step that did these operations at this throughput, and nothing else, would "
+           f"run at {arithmetic_ceiling(record):.2f}x CartPole's rate." if cartpole else ""),
     ]
     lines += [
         "",
@@ -972,6 +983,10 @@ def main(argv: list[str] | None = None) -> int:
     limit = record["limit"]
     print(f"transition: {limit['kernel_ns_per_step']:.1f} ns per env step; arithmetic limit "
           f"{limit['limit_ns_per_step']:.1f} ns (libm sin/cos: {limit['libm_limit_ns_per_step']:.1f} ns)")
+    ceiling = arithmetic_ceiling(record)
+    if ceiling is not None:
+        print(f"at the arithmetic limit, with nothing else, the vector env at N = {limit['num_envs']} would run at "
+              f"{ceiling:.2f}x CartPole's")
     rk4 = limit["rk4"]
     print(f"RK4 loop: {rk4['loop_ns']:.1f} ns per episode step; one step's latency {rk4['step_latency_ns']:.1f} ns "
           f"/ {rk4['lanes']} lanes; operations {rk4['operations_limit_ns']:.1f} ns; in source order "

@@ -129,14 +129,22 @@ def test_vector_only_takes_one_num_envs(speed, capsys) -> None:  # type: ignore[
     assert "--vector-only takes one --num-envs; got [4, 8]" in capsys.readouterr().err
 
 
-def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed) -> None:  # type: ignore[no-untyped-def]
-    """docs/benchmarks.md is speed.py's report of the run recorded in docs/benchmarks.json, as
-    written (not edited by hand, nor left behind by a change to the report)."""
+def test_arithmetic_ceiling_is_cartpoles_step_time_over_the_limit(speed) -> None:  # type: ignore[no-untyped-def]
+    record = {"limit": {"num_envs": 8, "limit_ns_per_step": 50.0}, "rates": {"cartpole_vec_8": 1e7}}
+    assert speed.arithmetic_ceiling(record) == pytest.approx(2.0)  # 100 ns a CartPole step
+    assert speed.arithmetic_ceiling({**record, "rates": {"cartpole_vec_4": 1e7}}) is None
+
+
+@pytest.mark.parametrize("name", ["benchmarks"])
+def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed, name: str) -> None:  # type: ignore[no-untyped-def]
+    """docs/benchmarks.md (and the AMD EPYC host's docs/benchmarks-amd.md) is speed.py's report of
+    the run recorded in the JSON beside it, as written (not edited by hand, nor left behind by a
+    change to the report)."""
     import json
 
     docs = REPOSITORY / "docs"
-    record = json.loads((docs / "benchmarks.json").read_text())
-    assert speed.markdown(record) == (docs / "benchmarks.md").read_text()
+    record = json.loads((docs / f"{name}.json").read_text())
+    assert speed.markdown(record) == (docs / f"{name}.md").read_text()
 
 
 def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: ignore[no-untyped-def]
