@@ -135,7 +135,7 @@ def test_arithmetic_ceiling_is_cartpoles_step_time_over_the_limit(speed) -> None
     assert speed.arithmetic_ceiling({**record, "rates": {"cartpole_vec_4": 1e7}}) is None
 
 
-@pytest.mark.parametrize("name", ["benchmarks"])
+@pytest.mark.parametrize("name", ["benchmarks", "benchmarks-amd"])
 def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed, name: str) -> None:  # type: ignore[no-untyped-def]
     """docs/benchmarks.md (and the AMD EPYC host's docs/benchmarks-amd.md) is speed.py's report of
     the run recorded in the JSON beside it, as written (not edited by hand, nor left behind by a
@@ -164,3 +164,23 @@ def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: igno
         assert f"| {speed._ratio_cell(record, name)} |" in row, row
         # the record's verdict is keyed by the label without its code marks
         assert row.endswith("**not met** |") == record["verdicts"][label.replace("`", "")].endswith("NOT MET"), row
+
+
+def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-untyped-def]
+    """The README's paragraph on the AMD EPYC host's run quotes docs/benchmarks-amd.json: its
+    command and revision, the env ratios with their ranges, the limit, CartPole's step and the
+    ratio a step at the limit would reach."""
+    import json
+
+    record = json.loads((REPOSITORY / "docs" / "benchmarks-amd.json").read_text())
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
+    start = readme.index("**The same benchmark on the AMD EPYC host.**")
+    paragraph = readme[start : readme.index("**", start + 50)]
+    assert f"`{record['command']}`" in paragraph and f"at git {record['git']}" in paragraph
+    for name in ("single", "vector_1024", "vector_8192"):
+        assert speed._ratio_cell(record, name) in paragraph, name
+    limit = record["limit"]
+    assert f"the arithmetic limit is {limit['limit_ns_per_step']:.1f} ns" in paragraph
+    cartpole_rate = record["rates"][f"cartpole_vec_{limit['num_envs']}"]
+    assert f"takes {1e9 / cartpole_rate:.1f} ns" in paragraph
+    assert f"would run at {speed.arithmetic_ceiling(record):.2f}x CartPole's rate" in paragraph
