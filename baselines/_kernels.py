@@ -242,3 +242,55 @@ def raise_energy_margin(
             memory[i, margin_column] = min(margin + max(aim_height - height, 0.0), max_margin)
             memory[i, margin_column + 2] = 0.0
         memory[i, margin_column + 1] = beta
+
+
+@numba.njit(cache=True, nogil=True)
+def swing_up_volts(
+    observations: np.ndarray,
+    memory: np.ndarray,
+    model: np.ndarray,
+    law: np.ndarray,
+    linearize_arm: bool,
+    adapt_margin: bool,
+    settled_energy: float,
+    catch_angle: float,
+    aim_height: float,
+    max_margin: float,
+    known_input: np.ndarray,
+    volts: np.ndarray,
+    newly_caught: np.ndarray,
+) -> tuple[int, int]:
+    """The swing-up's part of one step of ``EnergySwingUpPolicy`` in one call: latch the rows
+    that reach the catch window, raise the margins (``adapt_margin``, :func:`raise_energy_margin`),
+    the swing-up's volts (:func:`swing_up_step`) plus ``known_input`` on the rows not caught.
+
+    ``volts`` (N,) must hold zeros; the caught rows' are left for the catch policy.
+    ``newly_caught`` (N,) bool is written: the rows latched at this step (their catch memory is
+    still to be started). Returns the number of caught rows (those latched now included) and the
+    number latched now. The catch test ``|atan2(sin alpha, cos alpha)| <= catch_angle`` takes
+    libm's ``atan2``, as numpy's ``arctan2`` does on CPUs without AVX-512 (with it numpy may take
+    SVML's, within an ulp: the two could only differ for an angle within an ulp of the window's
+    edge).
+    """
+    n = observations.shape[0]
+    newly = 0
+    for i in range(n):
+        reached = memory[i, 0] == 0.0 and abs(math.atan2(observations[i, 1], observations[i, 2])) <= catch_angle
+        newly_caught[i] = reached
+        if reached:
+            memory[i, 0] = 1.0
+            newly += 1
+    if adapt_margin:
+        raise_energy_margin(observations, memory, model, settled_energy, catch_angle, aim_height, max_margin)
+    swing_up_step(observations, memory, model, law, linearize_arm, volts)
+    any_known_input = False
+    for i in range(n):
+        if known_input[i] != 0.0:
+            any_known_input = True
+    caught = 0
+    for i in range(n):
+        if memory[i, 0] == 1.0:
+            caught += 1
+        elif any_known_input:  # added to every row not caught, as `volts[~caught] += known_input[~caught]`
+            volts[i] += known_input[i]
+    return caught, newly

@@ -42,8 +42,7 @@ from baselines._kernels import (
     normalized_actions,
     observer_controller_step,
     pd_step,
-    raise_energy_margin,
-    swing_up_step,
+    swing_up_volts,
 )
 from baselines.design import EIDLQRDesign, design_eid_lqr, desired_input_gains
 from rip_gym.env import CATCH_ANGLE, OBSERVATION_NAMES
@@ -570,26 +569,18 @@ class EnergySwingUpPolicy(_Policy):
         if np.count_nonzero(latch) == latch.size:  # every row caught (the latch is 0 or 1): the catch policy alone
             catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
             return self.catch_policy._volts(batch, catch_memory, known_input)
-        alpha = np.arctan2(batch[:, _OBS["sin_alpha"]], batch[:, _OBS["cos_alpha"]])
-        newly_caught = (memory[:, 0] == 0.0) & (np.abs(alpha) <= self.catch_angle)
-        if np.count_nonzero(newly_caught):
-            if self.catch_policy.state_size:
-                memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(
-                    batch[newly_caught]
-                )
-            memory[newly_caught, 0] = 1.0
-        caught = memory[:, 0] == 1.0
-
-        volts = np.zeros(batch.shape[0])
-        if self.adapt_margin:
-            raise_energy_margin(
-                batch, memory, self._model, self.max_acceleration / self.energy_gain,
-                self.catch_angle, self.aim_height, self.max_energy_margin,
-            )
-        swing_up_step(batch, memory, self._model, self._law, self.linearize_arm, volts)
-        if np.count_nonzero(known_input):
-            volts[~caught] += known_input[~caught]
-        if np.count_nonzero(caught):
+        n = batch.shape[0]
+        volts = np.zeros(n)
+        newly_caught = np.empty(n, dtype=np.bool_)
+        caught_count, newly_count = swing_up_volts(
+            batch, memory, self._model, self._law, self.linearize_arm, self.adapt_margin,
+            self.max_acceleration / self.energy_gain, self.catch_angle, self.aim_height,
+            self.max_energy_margin, known_input, volts, newly_caught,
+        )
+        if newly_count and self.catch_policy.state_size:
+            memory[newly_caught, self._catch_columns] = self.catch_policy._initial_memory(batch[newly_caught])
+        if caught_count:
+            caught = memory[:, 0] == 1.0
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
             volts[caught] = self.catch_policy._volts(batch[caught], catch_memory, known_input[caught])
             if catch_memory is not None:
