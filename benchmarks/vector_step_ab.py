@@ -37,29 +37,29 @@ REPOSITORY = Path(__file__).resolve().parent.parent
 BASELINE_PACKAGE = "rip_gym_baseline"
 
 
-def export_baseline(revision: str, directory: Path) -> None:
-    """``rip_gym`` at ``revision`` as the package ``rip_gym_baseline`` under ``directory``."""
+def export_baseline(revision: str, directory: Path, package: str = "rip_gym", name: str = BASELINE_PACKAGE) -> None:
+    """The package ``package`` at ``revision`` as the package ``name`` under ``directory``."""
     archive = subprocess.run(
-        ["git", "archive", revision, "rip_gym"], cwd=REPOSITORY, check=True, capture_output=True
+        ["git", "archive", revision, package], cwd=REPOSITORY, check=True, capture_output=True
     ).stdout
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         if hasattr(tarfile, "data_filter"):  # Python >= 3.10.12
             tar.extractall(directory, filter="data")
         else:
             tar.extractall(directory)  # our own repository's archive
-    rename_package(directory, BASELINE_PACKAGE)
+    rename_package(directory, name, package)
 
 
-def rename_package(directory: Path, name: str) -> Path:
-    """The copy of ``rip_gym`` in ``directory`` renamed ``name``, its imports of itself included,
+def rename_package(directory: Path, name: str, package: str = "rip_gym") -> Path:
+    """The copy of ``package`` in ``directory`` renamed ``name``, its imports of itself included,
     so that it imports beside the real one; returns its folder."""
-    package = directory / name
-    (directory / "rip_gym").rename(package)
-    for source in package.rglob("*.py"):
+    folder = directory / name
+    (directory / package).rename(folder)
+    for source in folder.rglob("*.py"):
         text = source.read_text()
-        text = re.sub(r"\brip_gym\b(?=[.:\s])", name, text)
+        text = re.sub(rf"\b{package}\b(?=[.:\s])", name, text)
         source.write_text(text)
-    return package
+    return folder
 
 
 def make(vector_class: Any, num_envs: int) -> Any:

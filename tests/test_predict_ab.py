@@ -1,0 +1,76 @@
+"""Tests of ``benchmarks/predict_ab.py`` without exporting a baseline: its roll-out check tells a
+policy from itself and from one that differs in the last bit of one action, its report of a
+record, and its refusal of bad arguments."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import REPOSITORY, load_benchmark
+
+import baselines.policies as policies
+
+
+@pytest.fixture(scope="module")
+def ab():  # type: ignore[no-untyped-def]
+    folder = str(REPOSITORY / "benchmarks")
+    sys.path.insert(0, folder)  # the script imports vector_step_ab from its folder, first on sys.path when it runs
+    try:
+        yield load_benchmark("predict_ab")
+    finally:
+        sys.path.remove(folder)
+
+
+class _LastBitOff:
+    """A policy whose action of row 0 is one ulp off at its ``at``-th call."""
+
+    def __init__(self, policy: Any, at: int) -> None:
+        self.policy, self.at, self.calls = policy, at, 0
+
+    def predict(self, *args: Any, **kwargs: Any) -> tuple[np.ndarray, Any]:
+        action, state = self.policy.predict(*args, **kwargs)
+        self.calls += 1
+        if self.calls == self.at:
+            action = action.copy()
+            action.reshape(-1)[0] = np.nextafter(action.reshape(-1)[0], np.float32(2.0))
+        return action, state
+
+
+@pytest.mark.parametrize("name", ["EID-LQR", "swing-up (default) + EID-LQR"])
+def test_the_rollout_check_finds_one_bit_and_only_a_difference(ab, name: str) -> None:  # type: ignore[no-untyped-def]
+    env_id, build = ab.cases(policies)[name]
+    assert ab.same_rollouts(env_id, build, build, steps=40)
+    assert not ab.same_rollouts(env_id, build, lambda env: _LastBitOff(build(env), at=25), steps=40)
+
+
+def test_every_swing_up_law_and_catch_policy_is_a_case(ab) -> None:  # type: ignore[no-untyped-def]
+    names = ab.cases(policies)
+    assert len(names) == 3 + 3 * len(ab.SWING_UP_LAWS)
+    env_id, build = names["swing-up (rigid arm) + LQR"]
+    env = gym.make(env_id)
+    policy = build(env)
+    assert isinstance(policy.catch_policy, policies.LQRPolicy) and not policy.linearize_arm
+
+
+def test_the_report_gives_each_policy_its_medians_and_ratio(ab) -> None:  # type: ignore[no-untyped-def]
+    record = {"baseline": "abc1234", "runs": 3, "calls": 100, "policies": {
+        "PD": {"same_rollouts": True, "baseline_us": [10.0, 12.0, 11.0], "tree_us": [5.0, 6.0, 11.0]},
+    }}
+    report = ab.render(record)
+    assert "median of 3 alternating runs of 100 calls each" in report
+    expected = "PD: bit-equal roll-outs True; abc1234 11.0 us, this tree 6.0 us, ratio 0.500 (range 0.500-1.000)"
+    assert expected in report
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--baseline", "HEAD", "--runs", "0"], "got 0, 2000, 6000"),
+    (["--baseline", "HEAD", "--steps", "-1"], "got 8, 2000, -1"),
+])
+def test_bad_arguments_are_refused_before_anything_runs(ab, capsys, argv: list[str], message: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(SystemExit):
+        ab.main(argv)
+    assert "--runs, --calls and --steps must be >= 1; " + message in capsys.readouterr().err
