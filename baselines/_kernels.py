@@ -268,9 +268,9 @@ def swing_up_volts(
     ``newly_caught`` (N,) bool is written: the rows latched at this step (their catch memory is
     still to be started). Returns the number of caught rows (those latched now included) and the
     number latched now. The catch test ``|atan2(sin alpha, cos alpha)| <= catch_angle`` takes
-    libm's ``atan2``, as numpy's ``arctan2`` does on CPUs without AVX-512 (with it numpy may take
-    SVML's, within an ulp: the two could only differ for an angle within an ulp of the window's
-    edge).
+    libm's ``atan2``; numpy's ``arctan2`` may take its own SIMD or SVML version on some CPUs,
+    within an ulp, so the two could only decide differently for an angle within an ulp of the
+    window's edge.
     """
     n = observations.shape[0]
     newly = 0

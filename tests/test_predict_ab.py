@@ -4,6 +4,8 @@ record, and its refusal of bad arguments."""
 
 from __future__ import annotations
 
+import json
+import statistics
 import sys
 from typing import Any
 
@@ -74,3 +76,37 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys, argv: list[s
     with pytest.raises(SystemExit):
         ab.main(argv)
     assert "--runs, --calls and --steps must be >= 1; " + message in capsys.readouterr().err
+
+
+def test_the_readme_and_the_history_quote_the_record() -> None:
+    """docs/predict-ab.json found every policy's roll-outs bit-equal; the README's paragraph on the
+    AMD EPYC host quotes its command, revision and the swing-up + EID-LQR medians, and the
+    nineteenth round of docs/speed-history.md the ranges of the medians and ratios."""
+    record = json.loads((REPOSITORY / "docs" / "predict-ab.json").read_text())
+    assert all(figures["same_rollouts"] for figures in record["policies"].values())
+    assert len(record["policies"]) == 12 and record["runs"] == 8
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
+    swing_up = record["policies"]["swing-up (default) + EID-LQR"]
+    assert f"`{record['command']}` at git {record['git']}" in readme
+    after, before = statistics.median(swing_up["tree_us"]), statistics.median(swing_up["baseline_us"])
+    assert f"swing-up + EID-LQR at {after:.1f} µs against {before:.1f} µs" in readme
+
+    def medians(names: list[str], side: str) -> str:
+        values = [statistics.median(record["policies"][name][side]) for name in names]
+        return f"{min(values):.1f}-{max(values):.1f} µs"
+
+    def ratios(names: list[str]) -> str:
+        figures = [record["policies"][name] for name in names]
+        values = [
+            statistics.median([a / b for b, a in zip(figure["baseline_us"], figure["tree_us"])]) for figure in figures
+        ]
+        return f"{min(values):.3f}-{max(values):.3f}"
+
+    history = " ".join((REPOSITORY / "docs" / "speed-history.md").read_text().split())
+    swing_ups = [name for name in record["policies"] if name.startswith("swing-up")]
+    others = [name for name in record["policies"] if not name.startswith("swing-up")]
+    assert f"from {medians(swing_ups, 'baseline_us')} to {medians(swing_ups, 'tree_us')}" in history
+    assert f"(median ratios {ratios(swing_ups)} over its nine variants)" in history
+    assert f"stayed where they were ({ratios(others)})" in history
+    assert f"`{record['command']}`" in history
+    assert f"at git {record['git']} on that host" in history
