@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from agents._kernels import agent_decisions, hold_and_combine, hold_known_input
 from baselines.design import design_options
 from baselines.policies import (
     EIDLQRPolicy,
@@ -374,6 +375,7 @@ class AgentPolicy:
         """Normalized commands ``(N, 1)`` (or ``(1,)``) and the memory after this step."""
         batch, single = decode_observation(observation)
         n = batch.shape[0]
+        fresh: np.ndarray | None = None  # rows started afresh; None: none
         if state is None:
             memory = np.zeros((n, self.state_size))
             fresh = np.ones(n, dtype=bool)
@@ -383,18 +385,20 @@ class AgentPolicy:
                 raise ValueError(
                     f"state: expected shape ({n}, {self.state_size}) as returned by predict, got {memory.shape}"
                 )
-            fresh = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
-            memory[fresh] = 0.0
+            if episode_start is not None:
+                fresh = np.asarray(episode_start, bool).reshape(n)
+                memory[fresh] = 0.0
         base_memory = memory[:, : self._base_size] if self._base_size else None
-        if base_memory is not None and self.base is not None and fresh.any():
+        if base_memory is not None and self.base is not None and fresh is not None and np.count_nonzero(fresh):
             base_memory[fresh] = self.base._initial_memory(batch[fresh])
         observations32 = batch.astype(np.float32)
-        decide = memory[:, -1] % self.period == 0
-        if not self.informed_base or decide.any():
+        decide = np.empty(n, dtype=bool)
+        deciding = agent_decisions(memory, self.period, decide) > 0
+        if not self.informed_base or deciding:
             # the base's step without the residual: the internals the agent observes, and
             # (uninformed) the step taken
             step = base_step(self.base, observations32, base_memory)
-        if decide.any():
+        if deciding:
             agent_observation = observations32[decide]
             if self.base is not None:
                 agent_observation = np.concatenate([agent_observation, step.internals[decide]], axis=1)
@@ -402,14 +406,14 @@ class AgentPolicy:
                     agent_observation = np.nan_to_num(agent_observation, nan=0.0, posinf=0.0, neginf=0.0)
             action, _ = self.agent.predict(agent_observation, deterministic=True)
             memory[decide, -2] = np.clip(np.asarray(action, np.float32).reshape(-1), -1.0, 1.0)
-        memory[:, -1] += 1
-        held = memory[:, -2].astype(np.float32)
         if self.informed_base:
-            step = base_step(self.base, observations32, base_memory, self.scale * held.astype(np.float64))
-            command = step.action
+            residual_volts = np.empty(n)
+            hold_known_input(memory, self.scale, residual_volts)
+            step = base_step(self.base, observations32, base_memory, residual_volts)
+            command = step.action.reshape(-1, 1)
         else:
-            command = _combine(step.action, held, self._gain).astype(np.float32)
+            command = np.empty((n, 1), dtype=np.float32)
+            hold_and_combine(memory, step.action, self._gain, command)
         if self._base_size:
             memory[:, : self._base_size] = step.memory
-        command = command.reshape(-1, 1)
         return (command[0] if single else command), memory

@@ -1,10 +1,13 @@
-"""Paired A/B of the baseline controllers' ``predict``: this working tree against another git revision.
+"""Paired A/B of the controllers' ``predict``: this working tree against another git revision.
 
-``python benchmarks/predict_ab.py --baseline 878a56b`` exports ``baselines`` at the baseline
-revision (``git archive``) into a temporary directory as the package ``baselines_baseline``
-(both use this tree's ``rip_gym``), and, for each policy of both (PD, LQR and EID-LQR on
+``python benchmarks/predict_ab.py --baseline 878a56b`` exports ``baselines`` and ``agents`` at the
+baseline revision (``git archive``) into a temporary directory as the packages
+``baselines_baseline`` and ``agents_baseline`` (all use this tree's ``rip_gym``; the baseline's
+``agents`` uses this tree's ``baselines``), and, for each policy of both (PD, LQR and EID-LQR on
 ``RIPTrack-v1``; the energy swing-up with each of them as its catch policy, with its default law,
-without the margin's adaptation and with the rigid-arm conversion, on ``RIPSwingUp-v1``):
+without the margin's adaptation and with the rigid-arm conversion, on ``RIPSwingUp-v1``; and the
+shipped agents of ``models/`` named in ``AGENTS``, as ``agents.control.AgentPolicy`` of each
+revision around the same trained model and base controller, on ``RIPTrack-v1``):
 
 * checks that the two give bit-equal actions and memories, step for step, on closed-loop
   roll-outs: a vector env of 24 episodes in each of the ``nominal``, ``uncertain`` and ``noisy``
@@ -38,6 +41,12 @@ from vector_step_ab import bit_equal, export_baseline  # this script's folder is
 
 REPOSITORY = Path(__file__).resolve().parent.parent
 BASELINE_PACKAGE = "baselines_baseline"
+AGENTS_PACKAGE = "agents_baseline"
+AGENTS = {
+    "PPO": "ppo", "SAC": "sac", "PPO residual on EID-LQR": "residual_ppo",
+    "PPO residual known to tuned EID-LQR's EID": "residual_ppo_informed",
+}
+"""Report name -> the shipped agent (a folder of ``models/``) of the A/B's agent cases."""
 NUM_ENVS = 24
 SCENARIOS = ("nominal", "uncertain", "noisy")
 SWING_UP_LAWS = {"default": {}, "fixed margin": {"adapt_margin": False}, "rigid arm": {"linearize_arm": False}}
@@ -59,6 +68,32 @@ def cases(policies: Any) -> dict[str, tuple[str, Any]]:
     return built
 
 
+def agent_cases(control: Any) -> dict[str, tuple[str, Any, Any]]:
+    """Report name -> (env id, ``build(env)`` of this tree, ``build(env)`` of the baseline) for
+    the agents of ``AGENTS``: this tree's ``agents.models.agent_policy`` of the loaded model, and
+    the baseline's ``AgentPolicy`` (``control``: its ``agents.control``) around the same model,
+    base controller, scale, period and voltage limit."""
+    from agents.models import agent_policy, load_agent
+
+    built: dict[str, tuple[str, Any, Any]] = {}
+    for label, folder in AGENTS.items():
+        model, config, _ = load_agent(REPOSITORY / "models" / folder)
+
+        def build_tree(env: Any, model: Any = model, config: Any = config) -> Any:
+            return agent_policy(model, config, env)
+
+        def build_baseline(env: Any, build_tree: Any = build_tree) -> Any:
+            policy = build_tree(env)
+            voltage_limit = float(env.unwrapped.config.params.voltage_limit)
+            return control.AgentPolicy(
+                policy.agent, policy.base, policy.scale, voltage_limit, policy.period,
+                informed_base=policy.informed_base,
+            )
+
+        built[label] = ("rip_gym/RIPTrack-v1", build_tree, build_baseline)
+    return built
+
+
 def _same_step(a: tuple[np.ndarray, Any], b: tuple[np.ndarray, Any]) -> bool:
     """Whether two ``predict`` results are bit-equal: actions and memories (None for PD's)."""
     memories = (a[1] is None and b[1] is None) or (
@@ -67,9 +102,10 @@ def _same_step(a: tuple[np.ndarray, Any], b: tuple[np.ndarray, Any]) -> bool:
     return bit_equal(a[0], b[0]) and memories
 
 
-def same_rollouts(env_id: str, build_baseline: Any, build_tree: Any, steps: int) -> bool:
+def same_rollouts(env_id: str, build_baseline: Any, build_tree: Any, steps: int, known_inputs: bool = True) -> bool:
     """Whether the two policies give bit-equal actions and memories on the roll-outs of the
-    module docstring (``steps`` per vector env, and as many on a single env)."""
+    module docstring (``steps`` per vector env, and as many on a single env); ``known_inputs``:
+    whether ``predict`` takes them (the agents' does not)."""
     same = True
     for scenario in SCENARIOS:
         envs = [
@@ -82,9 +118,9 @@ def same_rollouts(env_id: str, build_baseline: Any, build_tree: Any, steps: int)
         starts: list[Any] = [None, None]
         rng = np.random.default_rng(3)
         for step in range(steps):
-            known = rng.normal(0.0, 0.5, NUM_ENVS) if step % 3 == 0 else None
+            known = {"known_input": rng.normal(0.0, 0.5, NUM_ENVS)} if known_inputs and step % 3 == 0 else {}
             results = [
-                policy.predict(observation, state, start, known_input=known)
+                policy.predict(observation, state, start, **known)
                 for policy, observation, state, start in zip(policies, observations, states, starts)
             ]
             same &= _same_step(results[0], results[1])
@@ -162,15 +198,23 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(REPOSITORY))
     import rip_gym  # noqa: F401  (registers the envs)
 
+    import torch
+
+    torch.set_num_threads(1)  # as experiments.common.map_jobs runs it
     figures: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory() as directory:
         export_baseline(args.baseline, Path(directory), "baselines", BASELINE_PACKAGE)
+        export_baseline(args.baseline, Path(directory), "agents", AGENTS_PACKAGE)
         sys.path.insert(0, directory)
         tree = cases(importlib.import_module("baselines.policies"))
         baseline = cases(importlib.import_module(f"{BASELINE_PACKAGE}.policies"))
-        for name, (env_id, build_tree) in tree.items():
-            build_baseline = baseline[name][1]
-            same = same_rollouts(env_id, build_baseline, build_tree, args.steps)
+        pairs = {name: (env_id, baseline[name][1], build_tree, True) for name, (env_id, build_tree) in tree.items()}
+        for name, (env_id, build_tree, build_baseline) in agent_cases(
+            importlib.import_module(f"{AGENTS_PACKAGE}.control")
+        ).items():
+            pairs[name] = (env_id, build_baseline, build_tree, False)
+        for name, (env_id, build_baseline, build_tree, known_inputs) in pairs.items():
+            same = same_rollouts(env_id, build_baseline, build_tree, args.steps, known_inputs)
             times = timed_runs(env_id, build_baseline, build_tree, args.runs, args.calls)
             figures[name] = {"same_rollouts": same, "baseline_us": times["baseline"], "tree_us": times["tree"]}
     from speed import provenance, publish

@@ -617,3 +617,38 @@ def test_informed_base_needs_a_base_and_a_bool() -> None:
         tiny("ppo", residual=True, informed_base="yes")
     with pytest.raises(ValueError, match="informed_base"):
         tiny("ppo", informed_base=True)
+
+
+def test_the_policy_bookkeeping_kernels_are_their_numpy_statements() -> None:
+    """``agents._kernels`` compute what their docstrings' numpy statements do, bit for bit: the
+    decision rows of the step counters, and the held action's counter, known input and command
+    (clipped to [-1, 1], NaN kept, the float32 rounding of the held action and of the command)."""
+    from agents._kernels import agent_decisions, hold_and_combine, hold_known_input
+
+    rng = np.random.default_rng(4)
+    n = 4096
+    memory = rng.normal(0.0, 0.3, (n, 7))
+    memory[:, -1] = rng.integers(0, 40, n)
+    memory[:, -2] = rng.normal(0.0, 1.0, n)  # more precision than float32: the rounding shows
+    memory[:3, -2] = [np.nan, 0.0, -0.0]
+    base_action = rng.normal(0.0, 0.8, n).astype(np.float32)
+    base_action[3:6] = [np.nan, -0.0, 1.0]
+    for period in (1, 10, 7):
+        decide = np.empty(n, dtype=bool)
+        assert agent_decisions(memory, period, decide) == np.count_nonzero(decide)
+        np.testing.assert_array_equal(decide, memory[:, -1] % period == 0)
+    gain = 0.37
+    expected_memory = memory.copy()
+    expected_memory[:, -1] += 1
+    held = expected_memory[:, -2].astype(np.float32)
+    expected = np.clip(base_action.astype(np.float64) + gain * held.astype(np.float64), -1.0, 1.0).astype(np.float32)
+    commands = np.empty((n, 1), dtype=np.float32)
+    combined = memory.copy()
+    hold_and_combine(combined, base_action, gain, commands)
+    assert commands[:, 0].tobytes() == expected.tobytes() and combined.tobytes() == expected_memory.tobytes()
+    assert np.isnan(commands[0, 0]) and np.isnan(commands[3, 0]) and np.count_nonzero(np.abs(expected) == 1.0) > 10
+    volts = np.empty(n)
+    informed = memory.copy()
+    hold_known_input(informed, 2.5, volts)
+    assert volts.tobytes() == (2.5 * held.astype(np.float64)).tobytes()
+    assert informed.tobytes() == expected_memory.tobytes()

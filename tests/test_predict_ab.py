@@ -110,3 +110,20 @@ def test_the_readme_and_the_history_quote_the_record() -> None:
     assert f"stayed where they were ({ratios(others)})" in history
     assert f"`{record['command']}`" in history
     assert f"at git {record['git']} on that host" in history
+
+
+def test_the_agent_cases_wrap_the_same_model_and_base(ab) -> None:  # type: ignore[no-untyped-def]
+    """Each agent case's baseline side is an ``AgentPolicy`` of the given module around the tree
+    side's model, base controller, scale, period and informed flag; with this tree's module on
+    both sides the roll-outs are bit-equal."""
+    import agents.control as control
+
+    built = ab.agent_cases(control)
+    assert list(built) == list(ab.AGENTS)
+    env_id, build_tree, build_baseline = built["PPO residual known to tuned EID-LQR's EID"]
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    tree, baseline = build_tree(env), build_baseline(env)
+    assert baseline.agent is not None and baseline.informed_base and tree.informed_base
+    assert (baseline.scale, baseline.period, baseline._gain) == (tree.scale, tree.period, tree._gain)
+    assert type(baseline.base) is type(tree.base) and type(baseline) is control.AgentPolicy
+    assert ab.same_rollouts(env_id, build_baseline, build_tree, steps=25, known_inputs=False)
