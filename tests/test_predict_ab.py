@@ -81,10 +81,11 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys, argv: list[s
 def test_the_readme_and_the_history_quote_the_record() -> None:
     """docs/predict-ab.json found every policy's roll-outs bit-equal; the README's paragraph on the
     AMD EPYC host quotes its command, revision and the swing-up + EID-LQR medians, and the
-    nineteenth round of docs/speed-history.md the ranges of the medians and ratios."""
+    nineteenth round of docs/speed-history.md the ranges of the medians and ratios and each
+    agent's ratio."""
     record = json.loads((REPOSITORY / "docs" / "predict-ab.json").read_text())
     assert all(figures["same_rollouts"] for figures in record["policies"].values())
-    assert len(record["policies"]) == 12 and record["runs"] == 8
+    assert len(record["policies"]) == 12 + 4 and record["runs"] == 8
     readme = " ".join((REPOSITORY / "README.md").read_text().split())
     swing_up = record["policies"]["swing-up (default) + EID-LQR"]
     assert f"`{record['command']}` at git {record['git']}" in readme
@@ -104,10 +105,12 @@ def test_the_readme_and_the_history_quote_the_record() -> None:
 
     history = " ".join((REPOSITORY / "docs" / "speed-history.md").read_text().split())
     swing_ups = [name for name in record["policies"] if name.startswith("swing-up")]
-    others = [name for name in record["policies"] if not name.startswith("swing-up")]
     assert f"from {medians(swing_ups, 'baseline_us')} to {medians(swing_ups, 'tree_us')}" in history
     assert f"(median ratios {ratios(swing_ups)} over its nine variants)" in history
-    assert f"stayed where they were ({ratios(others)})" in history
+    assert f"stayed where they were ({ratios(['PD', 'LQR', 'EID-LQR'])})" in history
+    for name, label in (("PPO", "PPO"), ("SAC", "SAC"), ("PPO residual on EID-LQR", "PPO residual"),
+                        ("PPO residual known to tuned EID-LQR's EID", "informed PPO residual")):
+        assert f"{ratios([name]).split('-')[0]}x ({label})" in history, name
     assert f"`{record['command']}`" in history
     assert f"at git {record['git']} on that host" in history
 
