@@ -37,7 +37,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from vector_step_ab import bit_equal, export_baseline  # this script's folder is on sys.path
+from vector_step_ab import bit_equal, check_revision, export_baseline  # this script's folder is on sys.path
 
 REPOSITORY = Path(__file__).resolve().parent.parent
 BASELINE_PACKAGE = "baselines_baseline"
@@ -145,28 +145,19 @@ def same_rollouts(env_id: str, build_baseline: Any, build_tree: Any, steps: int,
     return bool(same)
 
 
-def us_per_predict(policy: Any, observation: np.ndarray, state: Any, calls: int) -> tuple[float, Any]:
-    """Wall time of one ``predict`` [us] over ``calls`` calls, the memory carried along, and the
-    memory after them."""
-    start = time.perf_counter()
-    for _ in range(calls):
-        _, state = policy.predict(observation, state)
-    return (time.perf_counter() - start) / calls * 1e6, state
-
-
 def timed_runs(env_id: str, build_baseline: Any, build_tree: Any, runs: int, calls: int) -> dict[str, list[float]]:
-    """Alternating runs of one scalar ``predict`` of each, on the observation of a single env
-    after its reset (hanging, for the swing-up: its swinging phase) [us per call]."""
+    """Alternating runs of one scalar ``predict`` of each (``speed._median_step_seconds``: from the
+    policy's fresh memory, carried along), on the observation of a single env after its reset
+    (hanging, for the swing-up: its swinging phase) [us per call]."""
+    from speed import _median_step_seconds
+
     env = gym.make(env_id, scenario="nominal")
     observation, _ = env.reset(seed=0)
     policies = {"baseline": build_baseline(env), "tree": build_tree(env)}
-    states = {name: policy.predict(observation)[1] for name, policy in policies.items()}
     times: dict[str, list[float]] = {"baseline": [], "tree": []}
     for _ in range(runs):
         for name, policy in policies.items():
-            # from the same memory each run: the swing-up's margin and latch stay where they were
-            elapsed, _ = us_per_predict(policy, observation, states[name], calls)
-            times[name].append(elapsed)
+            times[name].append(_median_step_seconds(policy, observation, calls, 1) * 1e6)
     return times
 
 
@@ -195,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.runs < 1 or args.calls < 1 or args.steps < 1:
         parser.error(f"--runs, --calls and --steps must be >= 1; got {args.runs}, {args.calls}, {args.steps}")
+    check_revision(parser, args.baseline)
     sys.path.insert(0, str(REPOSITORY))
     import rip_gym  # noqa: F401  (registers the envs)
 
