@@ -15,6 +15,7 @@ writes the record, atomically. Exit status 1 if the results differ.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import statistics
 import subprocess
@@ -77,6 +78,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.runs < 1:
         parser.error(f"--runs must be >= 1; got {args.runs}")
+    sys.path.insert(0, str(REPOSITORY))
+    try:
+        found = importlib.util.find_spec(args.module) is not None
+    except (ImportError, ValueError):  # a parent package that is not there, or an empty name
+        found = False
+    if not found:
+        parser.error(f"--module: expected a module of this tree to run as python -m MODULE, got {args.module!r}")
+    from vector_step_ab import check_revision  # this script's folder is on sys.path
+
+    check_revision(parser, args.baseline)
     options = ["--workers", "2"] if args.option is None else list(args.option)
     warmup = options if args.warmup_option is None else list(args.warmup_option)
     befores: list[float] = []
@@ -97,8 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(worktree)], cwd=REPOSITORY,
                            check=False, capture_output=True)
-    sys.path.insert(0, str(REPOSITORY))
-    from speed import provenance, publish  # this script's folder is on sys.path
+    from speed import provenance, publish
 
     record = {
         "baseline": args.baseline, "module": args.module, "options": options, "warmup_options": warmup,

@@ -37,6 +37,15 @@ REPOSITORY = Path(__file__).resolve().parent.parent
 BASELINE_PACKAGE = "rip_gym_baseline"
 
 
+def check_revision(parser: argparse.ArgumentParser, revision: str) -> None:
+    """Exit through ``parser.error`` unless ``revision`` names a commit of this repository (before
+    anything is exported or run)."""
+    found = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{revision}^{{commit}}"], cwd=REPOSITORY,
+                           capture_output=True, text=True)
+    if found.returncode != 0:
+        parser.error(f"--baseline: expected a git revision of {REPOSITORY}, got {revision!r}")
+
+
 def export_baseline(revision: str, directory: Path, package: str = "rip_gym", name: str = BASELINE_PACKAGE) -> None:
     """The package ``package`` at ``revision`` as the package ``name`` under ``directory``."""
     archive = subprocess.run(
@@ -166,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             f"--num-envs and --runs must be >= 1 and --seconds > 0; got {args.num_envs}, {args.runs}, "
             f"{args.seconds}"
         )
+    check_revision(parser, args.baseline)
     sys.path.insert(0, str(REPOSITORY))
     with tempfile.TemporaryDirectory() as directory:
         export_baseline(args.baseline, Path(directory))

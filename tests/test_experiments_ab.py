@@ -51,8 +51,8 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys) -> None:  # 
 @pytest.mark.parametrize(("name", "times"), [("compare-ab", "{:.0f}-{:.0f} s"), ("table2-ab", "{:.1f}-{:.1f} s")])
 def test_the_readme_and_the_history_quote_the_records(name: str, times: str) -> None:
     """docs/compare-ab.json and docs/table2-ab.json found the same results in both trees; the
-    README quotes each median ratio with its range and this tree's times, the nineteenth round
-    of docs/speed-history.md each command."""
+    README quotes each command, median ratio with its range and this tree's times, the
+    nineteenth round of docs/speed-history.md each command."""
     record = json.loads((REPOSITORY / "docs" / f"{name}.json").read_text())
     assert record["same_results"] and record["baseline"] == "878a56b"
     ratios = [after / before for before, after in zip(record["baseline_s"], record["tree_s"])]
@@ -62,6 +62,20 @@ def test_the_readme_and_the_history_quote_the_records(name: str, times: str) -> 
     paragraph = readme[start : readme.index("**", start + 50)]
     assert figures in paragraph and times.format(min(record["tree_s"]), max(record["tree_s"])) in paragraph
     assert f"docs/{name}.json" in paragraph
+    assert f"`{record['command']}`" in paragraph
     history = " ".join((REPOSITORY / "docs" / "speed-history.md").read_text().split())
     assert f"`{record['command']}`" in history
     assert f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x" in history
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--baseline", "HEAD", "--module", "experiments.no_such_experiment"],
+     "--module: expected a module of this tree to run as python -m MODULE, got 'experiments.no_such_experiment'"),
+    (["--baseline", "HEAD", "--module", "no_such_package.compare"], "got 'no_such_package.compare'"),
+    (["--baseline", "no-such-revision-xyz"], "--baseline: expected a git revision of"),
+])
+def test_a_bad_module_or_revision_is_refused_before_anything_runs(ab, capsys, monkeypatch, argv, message) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.syspath_prepend(str(REPOSITORY / "benchmarks"))  # as when the script runs
+    with pytest.raises(SystemExit):
+        ab.main(argv)
+    assert message in capsys.readouterr().err

@@ -130,3 +130,10 @@ def test_the_agent_cases_wrap_the_same_model_and_base(ab) -> None:  # type: igno
     assert (baseline.scale, baseline.period, baseline._gain) == (tree.scale, tree.period, tree._gain)
     assert type(baseline.base) is type(tree.base) and type(baseline) is control.AgentPolicy
     assert ab.same_rollouts(env_id, build_baseline, build_tree, steps=25, known_inputs=False)
+
+
+def test_a_bad_revision_is_refused_before_anything_runs(ab, capsys) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(SystemExit):
+        ab.main(["--baseline", "no-such-revision-xyz"])
+    error = capsys.readouterr().err
+    assert "--baseline: expected a git revision of" in error and "got 'no-such-revision-xyz'" in error

@@ -29,6 +29,7 @@ def test_the_report_gives_each_run_the_median_and_the_fastest_runs(ab) -> None: 
 @pytest.mark.parametrize(("argv", "message"), [
     (["--baseline", "HEAD", "--runs", "0"], "--num-envs and --runs must be >= 1 and --seconds > 0; got 1024, 0, 0.5"),
     (["--baseline", "HEAD", "--seconds", "-1"], "got 1024, 8, -1.0"),
+    (["--baseline", "no-such-revision-xyz"], "--baseline: expected a git revision of"),
 ])
 def test_bad_arguments_are_refused_before_anything_runs(ab, capsys, argv: list[str], message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(SystemExit):
