@@ -624,12 +624,23 @@ def _cpu_name() -> str:
 def provenance(script: str, argv: list[str] | None, **machine: Any) -> dict[str, Any]:
     """What a benchmark record names besides its figures: the git revision, the command of
     ``benchmarks/<script>`` (``argv``; None: ``sys.argv``'s), quoted as a shell reads it, and the
-    machine (CPU, Python and ``machine``'s further entries)."""
+    machine (CPU, the name LLVM gives it, which numba compiles for, Python and ``machine``'s further
+    entries)."""
+    import llvmlite.binding as llvm
+
     return {
         "git": git_revision(Path(__file__).resolve().parent),
         "command": shlex.join(["python", f"benchmarks/{script}", *(sys.argv[1:] if argv is None else argv)]),
-        "machine": {"cpu": _cpu_name(), "python": platform.python_version(), **machine},
+        "machine": {
+            "cpu": _cpu_name(), "llvm_cpu": llvm.get_host_cpu_name(), "python": platform.python_version(), **machine
+        },
     }
+
+
+def machine_name(machine: dict[str, Any]) -> str:
+    """The record's CPU, with the name LLVM gives it where the record has one (records before
+    it named the CPU alone)."""
+    return f"{machine['cpu']} (LLVM's CPU {machine['llvm_cpu']})" if "llvm_cpu" in machine else machine["cpu"]
 
 
 def publish(record: dict[str, Any], render: Callable[[dict[str, Any]], str], path: Path | None) -> int:
@@ -756,7 +767,7 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         f"Written by `{record['command']}` (git {record['git']}); do not edit by hand.",
         "",
-        (f"Machine: {record['machine']['cpu']}, {record['machine']['cpus']} CPUs; Python "
+        (f"Machine: {machine_name(record['machine'])}, {record['machine']['cpus']} CPUs; Python "
         f"{record['machine']['python']}, numpy {record['machine']['numpy']}, gymnasium "
         f"{record['machine']['gymnasium']}, numba {record['machine']['numba']}. Every process "
         "single-threaded; each figure is the median of the repeats (envs) or the best of five "

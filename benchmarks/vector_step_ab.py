@@ -195,7 +195,6 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.runs):
             befores.append(ns_per_env_step(*baseline, args.seconds))
             afters.append(ns_per_env_step(*tree, args.seconds))
-    import llvmlite.binding as llvm
     from speed import provenance, publish  # benchmarks/ is on sys.path when this script runs
 
     from rip_gym._compile import library_llvm_options
@@ -203,8 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     record = {
         "baseline": args.baseline, "num_envs": args.num_envs, "single": args.single, "same_steps": same,
         "baseline_ns": befores, "tree_ns": afters,
-        **provenance("vector_step_ab.py", argv, llvm_cpu=llvm.get_host_cpu_name(),
-                     library_llvm_options=list(library_llvm_options())),
+        **provenance("vector_step_ab.py", argv, library_llvm_options=list(library_llvm_options())),
     }
     publish(record, render, args.json)
     return 0 if same else 1

@@ -123,6 +123,22 @@ def test_a_records_command_is_the_one_a_shell_reruns(speed) -> None:  # type: ig
     assert speed.provenance("speed.py", ["--repeats", "9"])["command"] == "python benchmarks/speed.py --repeats 9"
 
 
+def test_a_record_names_the_cpu_llvm_compiles_for(speed) -> None:  # type: ignore[no-untyped-def]
+    """Every record names the CPU as LLVM does (two hosts with the same model name differed in it),
+    and speed.py's report says it; a record from before it still renders as it was written."""
+    import json
+
+    import llvmlite.binding as llvm
+
+    machine = speed.provenance("speed.py", [], cpus=2)["machine"]
+    assert machine["llvm_cpu"] == llvm.get_host_cpu_name() and machine["cpus"] == 2
+    record = json.loads((REPOSITORY / "docs" / "benchmarks-amd.json").read_text())
+    named = speed.markdown({**record, "machine": {**record["machine"], "llvm_cpu": "znver3"}})
+    assert f"Machine: {record['machine']['cpu']} (LLVM's CPU znver3), " in named
+    unnamed = speed.markdown({**record, "machine": {k: v for k, v in record["machine"].items() if k != "llvm_cpu"}})
+    assert f"Machine: {record['machine']['cpu']}, {record['machine']['cpus']} CPUs;" in unnamed
+
+
 def test_vector_only_takes_one_num_envs(speed, capsys) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(SystemExit):
         speed.main(["--vector-only", "--num-envs", "4", "8"])
