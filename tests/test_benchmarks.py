@@ -184,8 +184,8 @@ def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: igno
 
 def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-untyped-def]
     """The README's paragraph on the AMD EPYC host's run quotes docs/benchmarks-amd.json: its
-    command and revision, the env ratios with their ranges, the limit, CartPole's step and the
-    ratio a step at the limit would reach."""
+    command and revision, the CPU as LLVM names it, the env ratios with their ranges, the limit,
+    CartPole's step and the ratio a step at the limit would reach."""
     import json
 
     record = json.loads((REPOSITORY / "docs" / "benchmarks-amd.json").read_text())
@@ -193,6 +193,7 @@ def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-unt
     start = readme.index("**The same benchmark on the AMD EPYC host.**")
     paragraph = readme[start : readme.index("**", start + 50)]
     assert f"`{record['command']}`" in paragraph and f"at git {record['git']}" in paragraph
+    assert f"whose CPU LLVM now names {record['machine']['llvm_cpu']} " in paragraph
     for name in ("single", "vector_1024", "vector_8192"):
         assert speed._ratio_cell(record, name) in paragraph, name
     limit = record["limit"]
