@@ -118,7 +118,15 @@ VARIANTS = (
         "encoders and filter (noiseless)", "physics",
         "            for k in range(m):\n                _sample(k, th[k], al[k], counts_per_radian,",
     ),
-    loop_left_out("commit", "physics", "    for k in range(m):\n        finite = _all_finite("),
+    loop_left_out("finiteness test", "physics", "    for k in range(m):\n        finite = _all_finite("),
+    loop_left_out("step count", "physics", "    for k in range(m):\n        flat_episode[2 * k] += 1.0"),
+    loop_left_out(
+        "state commit", "physics", "        for k in range(m):\n            flat_states[4 * k], flat_states[4 * k + 1]"
+    ),
+    loop_left_out(
+        "estimator commit", "physics",
+        "        for k in range(m):\n            flat_estimator[4 * k], flat_estimator[4 * k + 1] = theta_measured[k]",
+    ),
     loop_left_out(
         "load", "outputs",
         "    for k in range(m):\n        i = k if every_episode else rows[k]\n        th[k], al[k] = states[i, 0]",

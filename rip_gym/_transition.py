@@ -126,9 +126,10 @@ def _pulse_torques(
 
 @_inline
 def _all_finite(a: float, b: float, c: float, d: float, e: float, f: float) -> bool:
+    # & rather than and: without the branches of and, a loop of it runs on the SIMD lanes
     return (
-        math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)
-        and math.isfinite(e) and math.isfinite(f)
+        math.isfinite(a) & math.isfinite(b) & math.isfinite(c) & math.isfinite(d)
+        & math.isfinite(e) & math.isfinite(f)
     )
 
 
@@ -188,21 +189,25 @@ def _advance_chunk(
         coefficients[6, first:end], coefficients[7, first:end], coefficients[8, first:end],
         coefficients[9, first:end], coefficients[10, first:end], coefficients[11, first:end],
     )
-    # The rows read as flat arrays (row k at 4 k, 2 k for the commands: a stride the compiler knows),
-    # one loop per array: a loop over all of them, indexing the rows, ran one episode at a time (the
-    # estimator's and the counts' loops now run on the SIMD lanes: vectorization_report.py).
-    flat_states, flat_estimator, flat_commands = states.reshape(-1), estimator.reshape(-1), commands.reshape(-1)
+    # The rows read and written as flat arrays (row k at 4 k, 2 k for the commands and the episode: a
+    # stride the compiler knows), one loop per array: a loop over all of them, indexing the rows, ran
+    # one episode at a time. LLVM leaves the chunk's first loop off the SIMD lanes, whichever it is
+    # ("cannot identify array bounds" or "not beneficial": vectorization_report.py), so the first is
+    # the one with the least to do.
+    flat_states, flat_estimator = states.reshape(-1), estimator.reshape(-1)
+    flat_commands, flat_episode = commands.reshape(-1), episode.reshape(-1)
     for k in range(m):
-        th[k], al[k] = flat_states[4 * k], flat_states[4 * k + 1]
-        om[k], be[k] = flat_states[4 * k + 2], flat_states[4 * k + 3]
-    for k in range(m):
-        theta_measured[k], alpha_measured[k] = flat_estimator[4 * k], flat_estimator[4 * k + 1]
-        omega_estimate[k], beta_estimate[k] = flat_estimator[4 * k + 2], flat_estimator[4 * k + 3]
+        arm_torque[k] = pendulum_torque[k] = 0.0
     for k in range(m):
         volts[k] = _amplifier(flat_commands[2 * k], voltage_limits[k], deadbands[k])
     for k in range(m):
         counts_per_radian[k] = encoder_counts[k] / (2.0 * math.pi) if quantize else 0.0
-        arm_torque[k] = pendulum_torque[k] = 0.0
+    for k in range(m):
+        theta_measured[k], alpha_measured[k] = flat_estimator[4 * k], flat_estimator[4 * k + 1]
+        omega_estimate[k], beta_estimate[k] = flat_estimator[4 * k + 2], flat_estimator[4 * k + 3]
+    for k in range(m):
+        th[k], al[k] = flat_states[4 * k], flat_states[4 * k + 1]
+        om[k], be[k] = flat_states[4 * k + 2], flat_states[4 * k + 3]
     for j in range(decimation):
         if disturbances.shape[1]:
             for k in range(m):
@@ -229,15 +234,31 @@ def _advance_chunk(
             for k in range(m):
                 _sample(k, th[k], al[k], counts_per_radian, theta_measured, alpha_measured, omega_estimate,
                         beta_estimate, pole, rate_gain)
+    # The commit: a step whose state or estimate is not finite keeps the last finite ones. When every
+    # episode's is finite (nearly always), the stores need no test, and their loops run on the SIMD
+    # lanes; a loop that tests each episode ran one at a time ("unsafe dependent memory operations").
+    not_finite = 0
     for k in range(m):
         finite = _all_finite(th[k], al[k], om[k], be[k], omega_estimate[k], beta_estimate[k])
-        if finite:  # else keep the last finite state and estimate
-            states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
-            estimator[k, 0], estimator[k, 1] = theta_measured[k], alpha_measured[k]
-            estimator[k, 2], estimator[k, 3] = omega_estimate[k], beta_estimate[k]
+        not_finite += not finite
         applied_voltage[k] = volts[k]
         applied_error[k] = 0.0 if finite else 1.0
-        episode[k, EPISODE_STEPS] += 1.0
+    for k in range(m):
+        flat_episode[2 * k] += 1.0
+    if not_finite == 0:
+        for k in range(m):
+            flat_states[4 * k], flat_states[4 * k + 1], flat_states[4 * k + 2], flat_states[4 * k + 3] = (
+                th[k], al[k], om[k], be[k]
+            )
+        for k in range(m):
+            flat_estimator[4 * k], flat_estimator[4 * k + 1] = theta_measured[k], alpha_measured[k]
+            flat_estimator[4 * k + 2], flat_estimator[4 * k + 3] = omega_estimate[k], beta_estimate[k]
+    else:
+        for k in range(m):
+            if applied_error[k] == 0.0:  # else keep the last finite state and estimate
+                states[k, 0], states[k, 1], states[k, 2], states[k, 3] = th[k], al[k], om[k], be[k]
+                estimator[k, 0], estimator[k, 1] = theta_measured[k], alpha_measured[k]
+                estimator[k, 2], estimator[k, 3] = omega_estimate[k], beta_estimate[k]
 
 
 @_jit

@@ -40,7 +40,7 @@ def _columns(ablations) -> list:  # type: ignore[no-untyped-def]
 
 def test_every_loop_variant_makes_one_chunk_loop_run_no_iteration(ablations) -> None:  # type: ignore[no-untyped-def]
     loops = _loops(ablations)
-    assert len(loops) == 13 and len({variant.name for variant in ablations.VARIANTS}) == len(ablations.VARIANTS)
+    assert len(loops) == 16 and len({variant.name for variant in ablations.VARIANTS}) == len(ablations.VARIANTS)
     assert {variant.part for variant in loops} == {"physics", "outputs"}
     for variant in loops:
         edited = variant.apply(SOURCE)

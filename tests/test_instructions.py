@@ -139,10 +139,13 @@ def test_main_counts_the_sides_asked_for_in_their_order(  # type: ignore[no-unty
     record = json.loads((tmp_path / "record.json").read_text())
     assert asked == [("rip", "rk4")] and record["config"]["sides"] == ["rip", "rk4"]
     assert set(record["instructions"]) == {"rip", "rk4"} and record["variants"] == {}
-    arguments = ["--sides", "rip", "--variants", "store", "commit", "store", "--json", str(tmp_path / "record.json")]
+    arguments = [
+        "--sides", "rip", "--variants", "store", "state commit", "store", "--json", str(tmp_path / "record.json")
+    ]
     assert instructions.main(arguments) == 0
     record = json.loads((tmp_path / "record.json").read_text())
-    assert record["config"]["variants"] == ["store", "commit"] and list(record["variants"]) == ["store", "commit"]
+    assert record["config"]["variants"] == ["store", "state commit"]
+    assert list(record["variants"]) == ["store", "state commit"]
     assert record["variants"]["store"]["total"] == 0.5
 
 
@@ -178,10 +181,10 @@ def test_measure_variants_counts_each_exported_copy(  # type: ignore[no-untyped-
 
     monkeypatch.setattr(instructions, "_valgrind", valgrind)
     monkeypatch.setattr(instructions, "count", count)
-    figures = instructions.measure_variants(["store", "commit"], 16, 5)
+    figures = instructions.measure_variants(["store", "state commit"], 16, 5)
     assert sorted(primed) == [(["--tool=none"], "rip", "variant0"), (["--tool=none"], "rip", "variant1")]
     assert figures["store"]["total"] == 60.0 and figures["store"]["compiled (numba)"] == 60.0
-    assert figures["commit"]["total"] == 100.0
+    assert figures["state commit"]["total"] == 100.0
     with pytest.raises(ValueError, match="unknown \\['pendulum'\\]"):
         instructions.measure_variants(["pendulum"], 16, 5)
 

@@ -601,6 +601,36 @@ def test_physics_error_terminates_one_sub_env() -> None:
     assert np.all(np.abs(info["state"][:, 2]) <= 0.05)  # a freshly drawn start state
 
 
+
+def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_up() -> None:
+    """In a batch of more episodes than the scalar code takes, the sub-envs whose state turns
+    non-finite keep their last finite state and report ``physics_error``, and the others step on:
+    each sub-env equals a vector env of one started alike, step for step, through the autoreset."""
+    n = tr._FEW + 5
+    starts = np.tile([0.1, 0.05, 0.0, 0.0], (n, 1))
+    starts[[3, 10], 2:] = 1e300
+    seeds = [7 + i for i in range(n)]
+    big = make_vec(TRACK_ID, n)
+    singles = [make_vec(TRACK_ID, 1) for _ in range(n)]
+    records = [big.reset(seed=seeds, options={"state": starts})]
+    single_records = [
+        [single.reset(seed=seeds[i], options={"state": starts[i]})] for i, single in enumerate(singles)
+    ]
+    for action in random_actions(n, 3, seed=4):
+        records.append(big.step(action))
+        for i, single in enumerate(singles):
+            single_records[i].append(single.step(action[i:i + 1]))
+    assert np.flatnonzero(records[1][4]["physics_error"]).tolist() == [3, 10]
+    np.testing.assert_array_equal(records[1][4]["state"][[3, 10]], starts[[3, 10]])
+    for step, record in enumerate(records):
+        for i in range(n):
+            single = single_records[i][step]
+            for big_value, single_value in zip(record[:-1], single[:-1]):
+                assert np.array_equal(big_value[i:i + 1], single_value), (step, i)
+            for key in ("state", "measurement", "physics_error"):
+                if key in record[-1]:
+                    assert np.array_equal(record[-1][key][i:i + 1], single[-1][key]), (step, i, key)
+
 # --- rendering -------------------------------------------------------------------------------
 
 
