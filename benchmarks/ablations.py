@@ -16,7 +16,7 @@ What a loop costs is the reference's time less the variant's. That is an estimat
 measurement of the loop alone: a loop that runs no iteration leaves the chunk's columns as it found
 them (what follows then computes on other values), and the compiler may drop work whose only reader
 was that loop. Compiling the copies takes about half a minute each; a run with every variant about
-ten minutes.
+eleven minutes.
 
 Usage::
 

@@ -179,22 +179,26 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
     assert record["config"]["seed"] == ablations.SEED
     reference = record["figures"][ablations.REFERENCE]["transition"]
     sines = saved["reference sine and cosine"], saved["observed angle's sine and cosine"]
+    outputs = "reference, errors, reward, termination"
     quoted = (
         f"Of the transition's {reference:.1f} ns per env step, leaving out the RK4 loop saves {saved['RK4']:.1f} ns "
-        f"and the outputs' store loop {saved['store']:.1f}; the physics' commit loop {saved['commit']:.1f}, the "
-        f"outputs' load loop {saved['load']:.1f} and their two sine/cosine loops "
-        f"{sines[0]:.1f} and {sines[1]:.1f}; none of the "
-        "other seven loops saves more than"
+        f"and the outputs' store loop {saved['store']:.1f}; their two sine/cosine loops "
+        f"{sines[0]:.1f} and {sines[1]:.1f}, their load loop {saved['load']:.1f} and their loop of the reference, "
+        f"errors, reward and termination {saved[outputs]:.1f}; none of the other ten loops saves more than"
     )
     assert quoted in readme, quoted
-    named = ("RK4", "store", "commit", "load", "reference sine and cosine", "observed angle's sine and cosine")
+    named = ("RK4", "store", "load", "reference sine and cosine", "observed angle's sine and cosine", outputs)
     others = [saved[variant.name] for variant in _loops(ablations) if variant.name not in named]
-    assert len(others) == 7 and f"saves more than {max(others):.1f}." in readme
+    assert len(others) == 10 and f"saves more than {max(others):.1f}." in readme
     assert max(others) < min(saved[name] for name in named)
+    noise = ablations.untouched_spread(record)["physics"]
+    untouched = record["figures"][ablations.REFERENCE]["physics"]
+    assert f"only the outputs took {noise[0]:.1f}-{noise[1]:.1f} ns against the unchanged copy's {untouched:.1f}." \
+        in readme
     columns = [variant.name for variant in _columns(ablations)]
     assert f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and " in readme
-    assert f"of their own) {saved[columns[1]]:.1f} ns: under 2 % of the transition each" in readme
-    assert all(abs(saved[name]) < 0.02 * reference for name in columns)
+    assert f"of their own) {saved[columns[1]]:.1f} ns: under 3 % of the transition each" in readme
+    assert all(abs(saved[name]) < 0.03 * reference for name in columns)
     chunks = [record["figures"][variant.name]["transition"] for variant in ablations.VARIANTS
               if variant.part == "transition"]
     assert ("With chunks of 128, 256 or 1024 episodes instead of 512 the transition takes "
