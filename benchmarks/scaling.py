@@ -78,9 +78,11 @@ def summarize(num_envs: Sequence[int], times: Mapping[str, Mapping[str, Sequence
 
 def markdown(record: Mapping[str, Any]) -> str:
     """The report of a :func:`main` record."""
-    figures, fits = record["figures"], record["figures"]["fits"]
+    import speed  # this script's folder is the first entry of sys.path
+
+    figures, fits, machine = record["figures"], record["figures"]["fits"], speed.machine_name(record["machine"])
     lines = [
-        f"Time per env step against N (git {record['git']}, {record['machine']['cpu']}; median of "
+        f"Time per env step against N (git {record['git']}, {machine}; median of "
         f"{record['config']['repeats']} repeats of {record['config']['seconds']} s each):",
         "",
         "| N | rip_gym `nominal` [ns per env] | CartPole [ns per env] | ratio of rates (range) |",

@@ -13,7 +13,9 @@ from conftest import REPOSITORY, load_benchmark
 
 @pytest.fixture(scope="module")
 def scaling():  # type: ignore[no-untyped-def]
-    return load_benchmark("scaling")
+    with pytest.MonkeyPatch.context() as patch:  # the script imports speed from its own folder
+        patch.setitem(sys.modules, "speed", load_benchmark("speed"))
+        yield load_benchmark("scaling")
 
 
 def test_fit_recovers_a_per_call_and_a_per_env_cost(scaling) -> None:  # type: ignore[no-untyped-def]
@@ -54,6 +56,11 @@ def test_summarize_pairs_each_repeat_and_reports_rates_not_times(scaling) -> Non
     assert "| 4000 | 108.8 | 75.0 | 0.69x (0.69-0.69x) |" in report
     assert "- rip_gym: 15.0 us per call + 105.0 ns per env" in report
     assert "cross at N = 1000; for large N the ratio tends to 0.57x" in report
+    assert "(git abc1234, a CPU; median of 2 repeats" in report
+    machine = {"cpu": "a CPU", "llvm_cpu": "znver3"}  # as speed.provenance writes it
+    named = scaling.markdown({"figures": figures, "git": "abc1234", "machine": machine,
+                              "config": {"num_envs": num_envs, "repeats": 2, "seconds": 0.5}})
+    assert "(git abc1234, a CPU (LLVM's CPU znver3); median of 2 repeats" in named
 
 
 def test_main_rejects_bad_arguments_before_measuring(scaling, capsys) -> None:  # type: ignore[no-untyped-def]
@@ -69,7 +76,6 @@ def test_main_rejects_bad_arguments_before_measuring(scaling, capsys) -> None:  
 
 
 def test_a_short_run_measures_both_envs_and_writes_its_record(scaling, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    monkeypatch.setitem(sys.modules, "speed", load_benchmark("speed"))
     path = tmp_path / "scaling.json"
     assert scaling.main(["--num-envs", "16", "4", "--repeats", "2", "--seconds", "0.01", "--json", str(path)]) == 0
     record = json.loads(path.read_text())
