@@ -601,7 +601,6 @@ def test_physics_error_terminates_one_sub_env() -> None:
     assert np.all(np.abs(info["state"][:, 2]) <= 0.05)  # a freshly drawn start state
 
 
-
 def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_up() -> None:
     """In a batch of more episodes than the scalar code takes, the sub-envs whose state turns
     non-finite keep their last finite state and report ``physics_error``, and the others step on:
@@ -630,6 +629,7 @@ def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_u
             for key in ("state", "measurement", "physics_error"):
                 if key in record[-1]:
                     assert np.array_equal(record[-1][key][i:i + 1], single[-1][key]), (step, i, key)
+
 
 # --- rendering -------------------------------------------------------------------------------
 
