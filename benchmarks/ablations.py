@@ -119,7 +119,9 @@ VARIANTS = (
         "            for k in range(m):\n                _sample(k, th[k], al[k], counts_per_radian,",
     ),
     loop_left_out("finiteness test", "physics", "    for k in range(m):\n        finite = _all_finite("),
-    loop_left_out("step count", "physics", "    for k in range(m):\n        flat_episode[2 * k] += 1.0"),
+    loop_left_out(
+        "step count", "physics", "    for k in range(m):\n        flat_episode[2 * k + EPISODE_STEPS] += 1.0"
+    ),
     loop_left_out(
         "state commit", "physics", "        for k in range(m):\n            flat_states[4 * k], flat_states[4 * k + 1]"
     ),

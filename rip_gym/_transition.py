@@ -244,7 +244,7 @@ def _advance_chunk(
         applied_voltage[k] = volts[k]
         applied_error[k] = 0.0 if finite else 1.0
     for k in range(m):
-        flat_episode[2 * k] += 1.0
+        flat_episode[2 * k + EPISODE_STEPS] += 1.0
     if not_finite == 0:
         for k in range(m):
             flat_states[4 * k], flat_states[4 * k + 1], flat_states[4 * k + 2], flat_states[4 * k + 3] = (
