@@ -15,9 +15,10 @@ In one run, every figure as a ratio against a reference measured in the same run
 * the RK4 loop alone against the latency of one RK4 step and the throughput of its operations,
   with the lanes LLVM vectorized it with (read from its assembly), and the same loop compiled with
   its instructions in source order (LLVM options in a subprocess);
-* on a machine with AVX-512, whose LLVM tuning may prefer 256-bit vectors: the RK4 loop and the
-  vector env at the largest N compiled for 512-bit vectors (``NUMBA_CPU_FEATURES`` in a
-  subprocess), and whether the results there are this process's bit for bit;
+* on a machine with AVX-512, where the library's kernels prefer 512-bit vectors
+  (``rip_gym._compile.library_vector_width``) and LLVM's tuning may prefer 256-bit ones: the RK4
+  loop and the vector env at the largest N compiled with LLVM's choice (``RIP_GYM_WIDE_VECTORS=0``
+  in a subprocess), and whether the results there are this process's bit for bit;
 * the baseline controllers: one batched ``predict`` for N = 1024 observations per env, and one
   scalar step;
 * PPO (stable-baselines3) training steps/s on ``agents.vec_env.NativeVecEnv`` against
@@ -61,7 +62,7 @@ import numpy as np
 import rip_gym
 from experiments.common import atomic_write_json, atomic_write_text, git_revision
 from rip_gym import _transition as tr
-from rip_gym._compile import compiled, library_llvm_options
+from rip_gym._compile import WIDE_VECTORS_VARIABLE, compiled, library_llvm_options, library_vector_width
 from rip_gym.dynamics import _VMAX, _rk4, _sincos
 
 TARGETS = {
@@ -179,19 +180,23 @@ def results_digest(num_envs: int = DIGEST_NUM_ENVS, steps: int = DIGEST_STEPS) -
     return digest.hexdigest()
 
 
-def wide_vector_env_figures(num_envs: int, seconds: float, repeats: int) -> dict[str, Any] | None:
-    """:func:`vector_env_ratios` at ``num_envs`` in a fresh process compiled for 512-bit vectors
-    (``NUMBA_CPU_FEATURES`` of :func:`wide_vector_features`, numba's cache in a scratch folder),
-    and whether its :func:`results_digest` is this process's; None without AVX-512."""
-    wide = wide_vector_features()
-    if wide is None:
+NARROW_VECTORS_ENVIRONMENT = {WIDE_VECTORS_VARIABLE: "0"}
+"""The environment under which rip_gym's kernels compile with LLVM's choice of vector width."""
+
+
+def narrow_vector_env_figures(num_envs: int, seconds: float, repeats: int) -> dict[str, Any] | None:
+    """:func:`vector_env_ratios` at ``num_envs`` in a fresh process whose kernels compile with
+    LLVM's choice of vector width (``NARROW_VECTORS_ENVIRONMENT``, numba's cache in a scratch
+    folder), and whether its :func:`results_digest` is this process's; None where the library
+    leaves the width to LLVM anyway (no AVX-512)."""
+    if library_vector_width() is None:
         return None
     with tempfile.TemporaryDirectory() as folder:
         result = subprocess.run(
             [sys.executable, str(Path(__file__).resolve()), "--vector-only", "--num-envs", str(num_envs),
              "--seconds", str(seconds), "--repeats", str(repeats)],
             check=True, capture_output=True, text=True,
-            env={**os.environ, "NUMBA_CPU_FEATURES": wide, "NUMBA_CACHE_DIR": folder},
+            env={**os.environ, **NARROW_VECTORS_ENVIRONMENT, "NUMBA_CACHE_DIR": folder},
         )
     figures = json.loads(result.stdout)
     return {**figures, "num_envs": num_envs, "same_results": figures["digest"] == results_digest()}
@@ -202,8 +207,11 @@ def wide_vector_env_figures(num_envs: int, seconds: float, repeats: int) -> dict
 
 ARITHMETIC_LOOP_OPERATIONS = 8 * 3 * 2 + 7
 
+# The throughput loops compile as the library's kernels do (rip_gym._compile: their vector width
+# among the settings), so that they time the operations at the width the kernels run them.
 
-@numba.njit(cache=True, error_model="numpy")
+
+@compiled()
 def _arithmetic_loop(x: np.ndarray, out: np.ndarray) -> None:
     """Per element, 8 independent chains of 3 multiply-adds, then 7 additions joining them
     (``ARITHMETIC_LOOP_OPERATIONS``), over contiguous elements (vectorized): the throughput of
@@ -219,26 +227,26 @@ def _arithmetic_loop(x: np.ndarray, out: np.ndarray) -> None:
         out[i] = ((a + b) + (c + d)) + ((e + f) + (g + h))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@compiled()
 def _sqrt_loop(x: np.ndarray, out: np.ndarray) -> None:
     for i in range(x.shape[0]):
         out[i] = math.sqrt(x[i] * x[i] + 1.0)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@compiled()
 def _division_loop(x: np.ndarray, out: np.ndarray) -> None:
     for i in range(x.shape[0]):
         out[i] = 1.0 / (x[i] + 2.0)
 
 
-@numba.njit(error_model="numpy")  # not cached: numba's cache would not see a change to _sincos
+@compiled(cache=False)  # not cached: numba's cache would not see a change to _sincos
 def _sincos_loop(x: np.ndarray, out: np.ndarray) -> None:
     for i in range(x.shape[0]):
         s, c = _sincos(x[i])
         out[i] = s + c
 
 
-@numba.njit(cache=True, error_model="numpy")
+@compiled()
 def _libm_loop(x: np.ndarray, out: np.ndarray) -> None:
     for i in range(x.shape[0]):
         out[i] = math.sin(x[i]) + math.cos(x[i])
@@ -390,28 +398,20 @@ def rk4_loop_in_subprocess(
     return {"llvm_options": list(llvm_options), **json.loads(result.stdout)}
 
 
-def wide_vector_features() -> str | None:
-    """``NUMBA_CPU_FEATURES`` for 512-bit vectors on this machine: its CPU features with LLVM's
-    preference for 256-bit vectors switched off; None without AVX-512."""
-    import llvmlite.binding as llvm
-
-    features = llvm.get_host_cpu_features()
-    return features.flatten() + ",-prefer-256-bit" if features.get("avx512f") else None
-
-
 def rk4_figures(operations_limit_ns: float) -> dict[str, Any]:
     """The RK4 loop over one chunk (:func:`rk4_loop`), the throughput limit of its operations
     (``RK4_OPERATIONS``, as measured by :func:`arithmetic_limit`), the loop with its instructions
-    in source order (``RESCHEDULING_LLVM_OPTIONS``) and, on a machine with AVX-512, with 512-bit
-    vectors (:func:`wide_vector_features`)."""
+    in source order (``RESCHEDULING_LLVM_OPTIONS``) and, where the library prefers wider vectors
+    than LLVM's choice, with LLVM's choice (``NARROW_VECTORS_ENVIRONMENT``)."""
     inputs = rk4_inputs()
-    wide = wide_vector_features()
+    width = library_vector_width()
     return {
         **rk4_loop(inputs),
         "library_llvm_options": list(library_llvm_options()),
+        "library_vector_width": width,
         "operations_limit_ns": operations_limit_ns,
         "rescheduled": rk4_loop_in_subprocess(inputs, RESCHEDULING_LLVM_OPTIONS),
-        "wide_vectors": None if wide is None else rk4_loop_in_subprocess(inputs, environment={"NUMBA_CPU_FEATURES": wide}),
+        "narrow_vectors": None if width is None else rk4_loop_in_subprocess(inputs, environment=NARROW_VECTORS_ENVIRONMENT),
     }
 
 
@@ -718,22 +718,21 @@ def _rk4_section(rk4: dict[str, Any]) -> list[str]:
     return ["", heading, "", text]
 
 
-def _wide_vectors_section(
+def _narrow_vectors_section(
     rk4: dict[str, Any], vector: dict[str, Any] | None, baseline_ratios: list[float] | None
 ) -> list[str]:
-    """The report's section on 512-bit vectors (:func:`rk4_figures`' ``wide_vectors`` and
-    :func:`wide_vector_env_figures`, against ``baseline_ratios``, this run's ratios at the same N),
-    none on a machine without AVX-512."""
-    wide = rk4.get("wide_vectors")
-    if wide is None:
+    """The report's section on the vector width (:func:`rk4_figures`' ``narrow_vectors`` and
+    :func:`narrow_vector_env_figures`, against ``baseline_ratios``, this run's ratios at the same N),
+    none where the library leaves the width to LLVM (no AVX-512, or a record from before it chose)."""
+    narrow = rk4.get("narrow_vectors")
+    if narrow is None:
         return []
     text = (
-        f"This machine has AVX-512, yet LLVM gives the RK4 loop {rk4['lanes']} float64 lanes: its tuning "
-        "for this CPU prefers 256-bit vectors. Compiled in a process of its own with `NUMBA_CPU_FEATURES` "
-        "set to the machine's features plus `-prefer-256-bit` (numba reads it when it is imported; the "
-        "library sets nothing of the kind, global as it is to the process and its other compiled code), "
-        f"the loop gets {wide['lanes']} lanes and takes {wide['loop_ns']:.1f} ns per episode step "
-        f"(against {rk4['loop_ns']:.1f} ns above)"
+        f"This machine has AVX-512, and the library's kernels prefer {rk4['library_vector_width']}-bit "
+        f"vectors (`rip_gym._compile`), which give the RK4 loop above its {rk4['lanes']} float64 lanes. "
+        "Compiled in a process of its own with LLVM's choice of width (`RIP_GYM_WIDE_VECTORS=0`; LLVM's "
+        f"tuning for some such CPUs prefers 256-bit vectors), the loop gets {narrow['lanes']} lanes and "
+        f"takes {narrow['loop_ns']:.1f} ns per episode step (against {rk4['loop_ns']:.1f} ns above)"
     )
     if vector is not None:
         ratios = vector["ratios"]
@@ -747,7 +746,7 @@ def _wide_vectors_section(
             f"`results_digest`'s steps ({DIGEST_STEPS:,} seeded random steps of {DIGEST_NUM_ENVS:,} episodes in "
             f"`nominal` and `stress`: observations, rewards, ends and info) are {same} as this process's"
         )
-    return ["", "### With 512-bit vectors", "", text + "."]
+    return ["", "### With LLVM's choice of vector width", "", text + "."]
 
 
 def arithmetic_ceiling(record: dict[str, Any]) -> float | None:
@@ -850,9 +849,9 @@ def markdown(record: dict[str, Any]) -> str:
          f"{outputs:.1f} ns against {outputs_limit:.1f} ns ({outputs / outputs_limit:.1f}x)."),
     ]
     lines += _rk4_section(limit["rk4"])
-    wide = record.get("wide_vectors")
-    lines += _wide_vectors_section(
-        limit["rk4"], wide, wide and record["repeat_ratios"].get(f"vector_{wide['num_envs']}")
+    narrow = record.get("narrow_vectors")
+    lines += _narrow_vectors_section(
+        limit["rk4"], narrow, narrow and record["repeat_ratios"].get(f"vector_{narrow['num_envs']}")
     )
     if record.get("controllers"):
         lines += [
@@ -955,7 +954,7 @@ def main(argv: list[str] | None = None) -> int:
         "repeat_rates": rates,
         "repeat_ratios": repeat_ratios,
         "limit": arithmetic_limit(max(args.num_envs)),
-        "wide_vectors": wide_vector_env_figures(max(args.num_envs), args.seconds, args.repeats),
+        "narrow_vectors": narrow_vector_env_figures(max(args.num_envs), args.seconds, args.repeats),
         "controllers": controller_figures(3),
         "training": None if args.skip_training else training_figures(),
         "experiments": None if args.skip_experiments else {
@@ -1002,13 +1001,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"RK4 loop: {rk4['loop_ns']:.1f} ns per episode step; one step's latency {rk4['step_latency_ns']:.1f} ns "
           f"/ {rk4['lanes']} lanes; operations {rk4['operations_limit_ns']:.1f} ns; in source order "
           f"{rk4['rescheduled']['loop_ns']:.1f} ns")
-    if rk4["wide_vectors"] is not None:
-        print(f"RK4 loop with 512-bit vectors: {rk4['wide_vectors']['loop_ns']:.1f} ns per episode step "
-              f"/ {rk4['wide_vectors']['lanes']} lanes")
-    if record["wide_vectors"] is not None:
-        wide = record["wide_vectors"]
-        print(f"vector env with 512-bit vectors, N = {wide['num_envs']}: {statistics.median(wide['ratios']):.2f}x "
-              f"CartPole's; same results: {wide['same_results']}")
+    if rk4["narrow_vectors"] is not None:
+        print(f"RK4 loop with LLVM's choice of vector width: {rk4['narrow_vectors']['loop_ns']:.1f} ns per episode "
+              f"step / {rk4['narrow_vectors']['lanes']} lanes")
+    if record["narrow_vectors"] is not None:
+        narrow = record["narrow_vectors"]
+        print(f"vector env with LLVM's choice of vector width, N = {narrow['num_envs']}: "
+              f"{statistics.median(narrow['ratios']):.2f}x CartPole's; same results: {narrow['same_results']}")
     for name, verdict in verdicts.items():
         print(f"{name}: {verdict}")
     if record["training"]:

@@ -197,12 +197,13 @@ def main(argv: list[str] | None = None) -> int:
             afters.append(ns_per_env_step(*tree, args.seconds))
     from speed import provenance, publish  # benchmarks/ is on sys.path when this script runs
 
-    from rip_gym._compile import library_llvm_options
+    from rip_gym._compile import library_llvm_options, library_vector_width
 
     record = {
         "baseline": args.baseline, "num_envs": args.num_envs, "single": args.single, "same_steps": same,
         "baseline_ns": befores, "tree_ns": afters,
-        **provenance("vector_step_ab.py", argv, library_llvm_options=list(library_llvm_options())),
+        **provenance("vector_step_ab.py", argv, library_llvm_options=list(library_llvm_options()),
+                     library_vector_width=library_vector_width()),
     }
     publish(record, render, args.json)
     return 0 if same else 1

@@ -96,15 +96,23 @@ def test_rk4_section_weighs_the_iteration_against_the_latency(speed, lanes: int 
         assert f"{lanes} x 20.0 = {20 * lanes} ns" in text
 
 
-def test_wide_vectors_section_reports_the_figures_and_whether_results_agree(speed) -> None:  # type: ignore[no-untyped-def]
-    rk4 = {"loop_ns": 20.0, "lanes": 4, "wide_vectors": {"loop_ns": 15.0, "lanes": 8}}
+def test_narrow_vectors_section_reports_the_figures_and_whether_results_agree(speed) -> None:  # type: ignore[no-untyped-def]
+    rk4 = {"loop_ns": 15.0, "lanes": 8, "library_vector_width": 512, "narrow_vectors": {"loop_ns": 20.0, "lanes": 4}}
     vector = {"num_envs": 8192, "ratios": [0.6, 0.7, 0.65], "same_results": True}
-    assert speed._wide_vectors_section({**rk4, "wide_vectors": None}, vector, [0.5]) == []
-    text = speed._wide_vectors_section(rk4, vector, [0.5, 0.55])[-1]
-    assert "8 lanes and takes 15.0 ns" in text and "0.65x (0.60-0.70x)" in text and "against 0.53x" in text
-    assert "the same bit for bit" in text
-    differing = speed._wide_vectors_section(rk4, {**vector, "same_results": False}, None)[-1]
+    assert speed._narrow_vectors_section({**rk4, "narrow_vectors": None}, vector, [0.5]) == []
+    assert speed._narrow_vectors_section({"loop_ns": 15.0, "lanes": 4}, vector, [0.5]) == []  # an older record
+    text = speed._narrow_vectors_section(rk4, vector, [0.5, 0.55])[-1]
+    assert "prefer 512-bit vectors" in text and "its 8 float64 lanes" in text
+    assert "4 lanes and takes 20.0 ns per episode step (against 15.0 ns above)" in text
+    assert "0.65x (0.60-0.70x)" in text and "against 0.53x" in text and "the same bit for bit" in text
+    differing = speed._narrow_vectors_section(rk4, {**vector, "same_results": False}, None)[-1]
     assert "**not the same**" in differing and "x above" not in differing
+
+
+def test_the_narrow_vectors_are_measured_only_where_the_library_widens_them(speed, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(speed, "library_vector_width", lambda: None)
+    assert speed.narrow_vector_env_figures(16, 0.01, 1) is None
+    assert speed.NARROW_VECTORS_ENVIRONMENT == {"RIP_GYM_WIDE_VECTORS": "0"}
 
 
 def test_results_digest_is_seeded_and_sees_every_step(speed) -> None:  # type: ignore[no-untyped-def]

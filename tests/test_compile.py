@@ -1,11 +1,15 @@
-"""rip_gym._compile: the kernels compile with LLVM's machine scheduler off, only while they compile,
-and the instruction order that changes leaves every result as it was."""
+"""rip_gym._compile: the kernels compile with LLVM's machine scheduler off and, with AVX-512, 512-bit
+vectors, only while they compile, and neither the instruction order nor the width that changes
+changes a result."""
 
 from __future__ import annotations
+
+import re
 
 import numba
 import numpy as np
 import pytest
+from llvmlite.binding import get_host_cpu_features
 from numba.core.compiler_lock import global_compiler_lock
 
 from rip_gym import _compile
@@ -96,3 +100,109 @@ def test_with_numba_jit_disabled_the_function_stays_python(monkeypatch: pytest.M
     """As ``numba.njit`` does under ``NUMBA_DISABLE_JIT=1`` (numba reads it when imported)."""
     monkeypatch.setattr(_compile.config, "DISABLE_JIT", True)
     assert _compile.compiled()(_rk4_loop) is _rk4_loop
+
+
+HOST_HAS_AVX512 = "+avx512f" in get_host_cpu_features().flatten().split(",")
+
+
+@pytest.mark.parametrize(
+    ("features", "setting", "bits"),
+    [
+        ("+avx2,+avx512f,+fma", None, 512),
+        ("+avx2,+avx512f,+fma", "1", 512),
+        ("+avx2,+avx512f,+fma", "0", None),
+        ("+avx2,-avx512f,+fma", None, None),
+        ("+neon,+fp-armv8", None, None),
+    ],
+)
+def test_kernels_prefer_512_bit_vectors_with_avx512_unless_switched_off(
+    monkeypatch: pytest.MonkeyPatch, features: str, setting: str | None, bits: int | None
+) -> None:
+    if setting is None:
+        monkeypatch.delenv(_compile.WIDE_VECTORS_VARIABLE, raising=False)
+    else:
+        monkeypatch.setenv(_compile.WIDE_VECTORS_VARIABLE, setting)
+    assert _compile.library_vector_width(features) == bits
+
+
+def test_a_bad_wide_vectors_setting_is_refused_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(_compile.WIDE_VECTORS_VARIABLE, "yes")
+    with pytest.raises(ValueError, match="RIP_GYM_WIDE_VECTORS: expected 0 or 1, got 'yes'"):
+        _compile.library_vector_width("+avx512f")
+
+
+def _doubled(x: np.ndarray) -> None:
+    for k in range(x.shape[0]):
+        x[k] = 2.0 * x[k]
+
+
+def _ir_of_a_fresh_kernel() -> str:
+    kernel = numba.njit(_doubled)
+    kernel(np.ones(3))
+    return kernel.inspect_llvm(kernel.signatures[0])
+
+
+def test_what_compiles_inside_gets_the_width_and_nothing_after() -> None:
+    attribute = '"prefer-vector-width"="512"'
+    with _compile.preferred_vector_width(512):
+        assert global_compiler_lock.is_locked()
+        with _compile.preferred_vector_width(512):  # a kernel compiling a kernel it calls
+            inner = _ir_of_a_fresh_kernel()
+        outer = _ir_of_a_fresh_kernel()
+    assert attribute in inner and attribute in outer
+    assert "prefer-vector-width" not in _ir_of_a_fresh_kernel()
+    with _compile.preferred_vector_width(None):
+        assert "prefer-vector-width" not in _ir_of_a_fresh_kernel()
+
+
+def test_numbas_code_is_put_back_after_an_error() -> None:
+    original = _compile.codegen.CPUCodeLibrary.__dict__["add_ir_module"]
+    with pytest.raises(ZeroDivisionError), _compile.preferred_vector_width(512):
+        1 / 0
+    assert _compile.codegen.CPUCodeLibrary.__dict__["add_ir_module"] is original
+    assert "prefer-vector-width" not in _ir_of_a_fresh_kernel()
+
+
+def test_the_library_compiles_with_its_vector_width(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The attribute is harmless where the CPU has no wider vectors, so this runs everywhere."""
+    for bits in (512, None):
+        monkeypatch.setattr(_compile, "library_vector_width", lambda features=None, bits=bits: bits)
+        kernel = _compile.compiled(cache=False)(_rk4_loop)
+        kernel(np.zeros((2, 4)), coefficients(), 1)
+        assert ('"prefer-vector-width"="512"' in kernel.inspect_llvm(kernel.signatures[0])) == (bits == 512)
+
+
+def test_the_cache_key_holds_the_vector_width(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A kernel cached under one width is not loaded under another."""
+    kernel = _compile.compiled()(_rk4_loop)
+    signature, codegen = (numba.float64[:, :],), kernel.targetctx.codegen()
+    keys = []
+    for bits in (512, None):
+        monkeypatch.setattr(_compile, "library_vector_width", lambda features=None, bits=bits: bits)
+        keys.append(kernel._cache._index_key(signature, codegen))
+    assert keys[0][:-1] == keys[1][:-1] and keys[0][-1] == 512 and keys[1][-1] is None
+
+
+def _rk4_columns(theta: np.ndarray, alpha: np.ndarray, omega: np.ndarray, beta: np.ndarray,
+                 coefficients: tuple[float, ...], steps: int) -> None:
+    """RK4 steps of independent episodes held in contiguous columns, which the compiler vectorizes."""
+    for _ in range(steps):
+        for k in range(theta.shape[0]):
+            theta[k], alpha[k], omega[k], beta[k] = _rk4(
+                theta[k], alpha[k], omega[k], beta[k], 1.5, 0.0, 0.0, 1e-3, coefficients
+            )
+
+
+@pytest.mark.skipif(not HOST_HAS_AVX512, reason="needs a CPU with AVX-512")
+def test_with_avx512_the_rk4_loop_runs_on_8_lanes_with_the_same_results(monkeypatch: pytest.MonkeyPatch) -> None:
+    states = np.random.default_rng(4).uniform(-3.0, 3.0, (4, 67))
+    results, registers = [], []
+    for setting in ("1", "0"):
+        monkeypatch.setenv(_compile.WIDE_VECTORS_VARIABLE, setting)
+        kernel, columns = _compile.compiled(cache=False)(_rk4_columns), states.copy()
+        kernel(*columns, coefficients(), 200)
+        results.append(columns.tobytes())
+        assembly = kernel.inspect_asm(kernel.signatures[0])
+        registers.append(set(re.findall(r"\bv?sqrtpd\s[^\n]*%([xyz])mm", assembly)))
+    assert results[0] == results[1] and np.all(np.isfinite(np.frombuffer(results[0])))
+    assert registers == [{"z"}, {"y"}]  # 8 float64 lanes, 4 with LLVM's choice
