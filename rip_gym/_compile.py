@@ -39,6 +39,7 @@ from numba.core import codegen, config
 from numba.core.caching import FunctionCache
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.registry import CPUDispatcher, cpu_target
+from numba.core.runtime import rtsys
 
 MACHINE_SCHEDULER_OPTION = "-enable-misched"
 """LLVM's command-line option that switches the machine instruction scheduler."""
@@ -139,7 +140,7 @@ def preferred_vector_width(bits: int | None) -> Iterator[None]:
         library_class = codegen.CPUCodeLibrary
         original = library_class.__dict__["add_ir_module"]
         if bits is not None and not hasattr(original, "vector_width"):
-            cpu_target.target_context.refresh()  # numba's runtime (NRT), once per process
+            rtsys.initialize(cpu_target.target_context)  # numba's runtime (NRT), once per process
             patched = _with_vector_width(original, bits)
             patched.vector_width = bits  # type: ignore[attr-defined]
             library_class.add_ir_module = patched  # type: ignore[method-assign]
