@@ -99,9 +99,7 @@ _STORE_LOOP = (  # the store loop of _finish_chunk
     "    for k in range(m):\n        i = k if every_episode else rows[k]\n        _store_outputs(\n"
     "            i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], "
     "omega_d[k],\n"
-    "            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], "
-    "sin_seen[k],\n"
-    "            cos_seen[k],\n        )\n"
+    "            accel_d[k], error_theta[k], error_alpha[k], sin_seen[k], cos_seen[k],\n        )\n"
 )
 
 
@@ -152,12 +150,6 @@ VARIANTS = (
         "    out[i, 4], out[i, 5] = estimator[i, 0], estimator[i, 1]\n",
         "",
     ),
-    Variant(
-        "out's reward, termination, physics-error and tracking-start columns", "outputs",
-        "    out[i, OUT_REWARD] = reward\n    out[i, OUT_TERMINATED] = terminated\n"
-        "    out[i, OUT_PHYSICS_ERROR] = failed\n    out[i, OUT_TRACKING_START] = t0\n",
-        "",
-    ),
     *(
         Variant(f"chunks of {size} episodes, not 512", "transition", _CHUNK_LINE.format(512), _CHUNK_LINE.format(size))
         for size in (128, 256, 1024)
@@ -165,11 +157,20 @@ VARIANTS = (
 )
 
 
+RETIRED_VARIANTS = {
+    "out's reward, termination, physics-error and tracking-start columns": (
+        "those columns are no longer in out (the step's ends and the episode table hold them)"
+    ),
+}
+"""Variants of earlier revisions of this script that no longer apply to the code, with why: a record
+made before (docs/ablations.json) still has them."""
+
+
 # What _store_outputs writes to each column of out and of the observations, episode k of the chunk.
 OUT_COLUMNS = (
     "states[k, 0]", "states[k, 1]", "states[k, 2]", "states[k, 3]", "estimator[k, 0]",
     "estimator[k, 1]", "voltages[k]", "theta_d[k]", "omega_d[k]", "accel_d[k]", "error_theta[k]",
-    "error_alpha[k]", "reward[k]", "terminated[k]", "failed[k]", "t0[k]",
+    "error_alpha[k]",
 )
 OBSERVATION_COLUMNS = (
     "seen[k, 0]", "sin_seen[k]", "cos_seen[k]", "seen[k, 2]", "seen[k, 3]", "theta_d[k]",

@@ -28,22 +28,29 @@ CFG_QUANTIZE, CFG_STATE_OBSERVATION, CFG_CATCH_ANGLE, CFG_FALL_ANGLE = 4, 5, 6, 
 CFG_ARM_LIMIT, CFG_AMPLITUDE, CFG_FREQUENCY, CFG_VOLTAGE_PENALTY, CFG_NOISE_STD = 8, 9, 10, 11, 12
 CFG_SIZE = 13
 
-# Columns of the float64 per-episode output row.
+# Columns of the float64 per-episode output row (the arrays of the step's info). The reward,
+# termination, physics-error flag and tracking start go to the step's ends (_write_ends) and the
+# episode table instead: the vector env has them there, and four more columns of a large batch's
+# rows to store made its step about 5 % slower.
 OUT_STATE = slice(0, 4)
 OUT_MEASUREMENT = slice(4, 6)
 OUT_VOLTAGE = 6
 OUT_REFERENCE = slice(7, 10)
 OUT_TRACKING_ERROR = slice(10, 12)
-OUT_REWARD, OUT_TERMINATED, OUT_PHYSICS_ERROR, OUT_TRACKING_START = 12, 13, 14, 15
-OUT_SIZE = 16
+OUT_SIZE = 12
 
 # Columns of the per-episode bookkeeping: control steps taken, tracking start time t0 (NaN before).
 EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
+# Rows of the (3, N) table of a step's ends that the single env passes (_write_ends with ends =
+# (table,)): the reward, the termination flag and the physics-error flag (1.0 or 0.0).
+END_REWARD, END_TERMINATED, END_PHYSICS_ERROR = 0, 1, 2
+END_TABLE_SIZE = 3
+
 # Rows of the (2, N) table the physics hands to the outputs: the terminal voltage [V] and the
-# physics-error flag (1.0 or 0.0), which go to out's OUT_VOLTAGE and OUT_PHYSICS_ERROR columns. The
-# outputs write each row of out whole: the physics writing two of its columns as well made a large
-# batch stream out through the cache twice.
+# physics-error flag (1.0 or 0.0), which go to out's OUT_VOLTAGE column and the step's ends. The
+# outputs write each row of out whole: the physics writing a column of it as well made a large batch
+# stream out through the cache twice.
 APPLIED_VOLTAGE, APPLIED_PHYSICS_ERROR = 0, 1
 
 # Rows of the per-episode table (TABLE_SIZE, N) the transition reads (coefficient_table): the 12
@@ -416,8 +423,7 @@ def _output_config(cfg: np.ndarray) -> tuple[float, float, float, float, float, 
 def _store_outputs(
     i: int, states: np.ndarray, estimator: np.ndarray, seen: np.ndarray, episode: np.ndarray,
     observations: np.ndarray, out: np.ndarray, t0: float, voltage: float, theta_d: float, omega_d: float,
-    accel_d: float, error_theta: float, error_alpha: float, reward: float, terminated: float, failed: float,
-    sin_seen: float, cos_seen: float,
+    accel_d: float, error_theta: float, error_alpha: float, sin_seen: float, cos_seen: float,
 ) -> None:
     """Episode ``i``'s tracking start, its row of ``out`` and its observation (``seen``: the states
     or the estimator, whose columns 0, 2, 3 are the observed angle and rates)."""
@@ -427,10 +433,6 @@ def _store_outputs(
     out[i, OUT_VOLTAGE] = voltage
     out[i, 7], out[i, 8], out[i, 9] = theta_d, omega_d, accel_d
     out[i, 10], out[i, 11] = error_theta, error_alpha
-    out[i, OUT_REWARD] = reward
-    out[i, OUT_TERMINATED] = terminated
-    out[i, OUT_PHYSICS_ERROR] = failed
-    out[i, OUT_TRACKING_START] = t0
     observations[i, 0] = seen[i, 0]
     observations[i, 1] = sin_seen
     observations[i, 2] = cos_seen
@@ -499,8 +501,7 @@ def _finish_chunk(
         i = k if every_episode else rows[k]
         _store_outputs(
             i, states, estimator, seen, episode, observations, out, t0[k], voltages[k], theta_d[k], omega_d[k],
-            accel_d[k], error_theta[k], error_alpha[k], reward[k], terminated[k], failed[k], sin_seen[k],
-            cos_seen[k],
+            accel_d[k], error_theta[k], error_alpha[k], sin_seen[k], cos_seen[k],
         )
 
 
@@ -508,10 +509,19 @@ def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
     """The ends of a step of the episodes ``first, ..., first + m - 1`` from :func:`_finish_chunk`'s
     scratch ``columns`` of them: ``ends`` is ``(max_episode_steps, control_dt, rewards,
     terminated, truncated, needs_reset, tracking_start, time, physics_error)`` (the outputs of
-    :func:`step_and_restart` before its restarts), or ``()`` for none. In compiled code an overload
-    picks by the type of ``ends``, so that ``()`` costs nothing."""
+    :func:`step_and_restart` before its restarts), ``(table,)`` for :func:`_write_ends_table`, or
+    ``()`` for none. In compiled code an overload picks the implementation by the type of
+    ``ends``, so that ``()`` costs nothing."""
     if len(ends) == 0:
         return
+    if len(ends) == 1:
+        _write_ends_table(ends, columns, first, m)
+    else:
+        _write_all_ends(ends, columns, first, m)
+
+
+def _write_all_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
+    """:func:`_write_ends` of the 9 arrays and values of :func:`step_and_restart`."""
     (
         max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
         physics_error,
@@ -532,6 +542,21 @@ def _write_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
         physics_error[k] = failed[k] > 0.0
 
 
+def _write_ends_table(ends: tuple, columns: tuple, first: int, m: int) -> None:
+    """:func:`_write_ends` of ``ends = (table,)``: the reward, termination flag and physics-error
+    flag of episode ``first + k`` in column ``first + k`` of the (END_TABLE_SIZE, N) ``table``
+    (rows ``END_REWARD``, ``END_TERMINATED``, ``END_PHYSICS_ERROR``): the single env's ends, one
+    array to pass."""
+    table = ends[0]
+    failed, reward, ended = columns[6], columns[16], columns[17]
+    rewards, terminated, physics_error = (
+        table[END_REWARD, first:first + m], table[END_TERMINATED, first:first + m],
+        table[END_PHYSICS_ERROR, first:first + m],
+    )
+    for k in range(m):
+        rewards[k], terminated[k], physics_error[k] = reward[k], ended[k], failed[k]
+
+
 def _no_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
     """:func:`_write_ends` of ``ends = ()``."""
 
@@ -540,7 +565,9 @@ def _no_ends(ends: tuple, columns: tuple, first: int, m: int) -> None:
 def _write_ends_compiled(ends: tuple, columns: tuple, first: int, m: int):  # type: ignore[no-untyped-def]
     if not ends.count:
         return _no_ends
-    return _write_ends
+    if ends.count == 1:
+        return _write_ends_table
+    return _write_all_ends
 
 
 def _write_end(
@@ -551,6 +578,16 @@ def _write_end(
     values called per element, LLVM left that loop off the SIMD lanes ("too many memory checks")."""
     if len(ends) == 0:
         return
+    if len(ends) == 1:
+        _write_end_table(ends, k, steps, t0, failed, reward, ended)
+    else:
+        _write_all_end(ends, k, steps, t0, failed, reward, ended)
+
+
+def _write_all_end(
+    ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float
+) -> None:
+    """:func:`_write_end` of the 9 arrays and values of :func:`step_and_restart`."""
     (
         max_episode_steps, control_dt, rewards, terminated, truncated, needs_reset, tracking_start, time,
         physics_error,
@@ -561,6 +598,14 @@ def _write_end(
     tracking_start[k] = t0
     time[k] = steps * control_dt
     physics_error[k] = failed > 0.0
+
+
+def _write_end_table(
+    ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float
+) -> None:
+    """:func:`_write_end` of ``ends = (table,)`` (:func:`_write_ends_table`)."""
+    table = ends[0]
+    table[END_REWARD, k], table[END_TERMINATED, k], table[END_PHYSICS_ERROR, k] = reward, ended, failed
 
 
 def _no_end(ends: tuple, k: int, steps: float, t0: float, failed: float, reward: float, ended: float) -> None:
@@ -575,7 +620,9 @@ def _write_end_compiled(  # type: ignore[no-untyped-def]
 ):
     if not ends.count:
         return _no_end
-    return _write_end
+    if ends.count == 1:
+        return _write_end_table
+    return _write_all_end
 
 
 @_inline
@@ -621,7 +668,7 @@ def _finish_episodes(
             )
             _store_outputs(
                 i, states, estimator, seen, episode, observations, out, t0, applied[APPLIED_VOLTAGE, k], theta_d,
-                omega_d, accel_d, error_theta, error_alpha, reward, terminated, failed, sin_seen, cos_seen,
+                omega_d, accel_d, error_theta, error_alpha, sin_seen, cos_seen,
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
@@ -729,6 +776,29 @@ def step_batch(
 
 
 @_jit
+def step_batch_with_ends(
+    states: np.ndarray,
+    estimator: np.ndarray,
+    episode: np.ndarray,
+    commands: np.ndarray,
+    noise: np.ndarray,
+    disturbances: np.ndarray,
+    coefficients: np.ndarray,
+    cfg: np.ndarray,
+    observations: np.ndarray,
+    out: np.ndarray,
+    ends: np.ndarray,
+) -> None:
+    """:func:`step_batch`, which also writes the step's ends that are not in ``out`` to ``ends``,
+    a (END_TABLE_SIZE, N) float64 table: the reward, termination flag and physics-error flag (1.0
+    or 0.0) in the rows ``END_REWARD``, ``END_TERMINATED``, ``END_PHYSICS_ERROR`` (the single env's;
+    one array, whose type numba reads faster than a tuple's)."""
+    _step_episodes(
+        states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, (ends,)
+    )
+
+
+@_jit
 def observe_batch(
     indices: np.ndarray,
     states: np.ndarray,
@@ -800,27 +870,27 @@ def prepare_commands(actions: np.ndarray, voltage_limits: np.ndarray, commands: 
 
 @_inline
 def _info_row(
-    out: np.ndarray, episode: np.ndarray, i: int, control_dt: float, tracking_start: np.ndarray,
-    time: np.ndarray, physics_error: np.ndarray,
+    episode: np.ndarray, i: int, control_dt: float, tracking_start: np.ndarray, time: np.ndarray,
+    physics_error: np.ndarray,
 ) -> bool:
     """:func:`info_columns` of episode ``i``; whether it is still swinging up."""
-    tracking_start[i] = out[i, OUT_TRACKING_START]
+    tracking_start[i] = episode[i, EPISODE_TRACKING_START]
     time[i] = episode[i, EPISODE_STEPS] * control_dt
-    physics_error[i] = out[i, OUT_PHYSICS_ERROR] > 0.0
+    physics_error[i] = False
     return math.isnan(tracking_start[i])
 
 
 @_jit
 def info_columns(
-    out: np.ndarray, episode: np.ndarray, control_dt: float, tracking_start: np.ndarray, time: np.ndarray,
-    physics_error: np.ndarray,
+    episode: np.ndarray, control_dt: float, tracking_start: np.ndarray, time: np.ndarray, physics_error: np.ndarray
 ) -> int:
-    """The per-episode info columns that are not views of ``out``: tracking start [s] (NaN before
-    the catch), time [s] (control steps times ``control_dt``) and the physics-error flag. Returns
-    how many episodes are still swinging up (tracking start NaN)."""
+    """The per-episode info columns that are not views of ``out`` of episodes just started or
+    restarted (observed, not stepped: :func:`observe_batch`): tracking start [s] (NaN before the
+    catch), time [s] (control steps times ``control_dt``) and the physics-error flag (False: no
+    physics step). Returns how many episodes are still swinging up (tracking start NaN)."""
     swinging = 0
-    for i in range(out.shape[0]):
-        swinging += _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
+    for i in range(episode.shape[0]):
+        swinging += _info_row(episode, i, control_dt, tracking_start, time, physics_error)
     return swinging
 
 
@@ -883,7 +953,7 @@ def step_and_restart(
         for i in resetting:
             rewards[i] = 0.0
             terminated[i] = truncated[i] = needs_reset[i] = False
-            _info_row(out, episode, i, control_dt, tracking_start, time, physics_error)
+            _info_row(episode, i, control_dt, tracking_start, time, physics_error)
     swinging = 0
     for i in range(tracking_start.shape[0]):
         swinging += math.isnan(tracking_start[i])

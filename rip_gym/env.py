@@ -359,6 +359,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         self._zero_noise = np.zeros((1, self.config.decimation, 2))
         self._pending_volts: list[float] = []
         self._commands = np.zeros((1, 2))
+        self._ends = np.zeros((tr.END_TABLE_SIZE, 1))  # the step's (_transition.step_batch_with_ends)
         self._last_out: np.ndarray | None = None
         self.episode_params = self.config.params
         self._renderer: Any = None
@@ -412,21 +413,22 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         noise = self._draw_noise((1, self.config.decimation, 2))
         observations = np.empty((1, tr.OBSERVATION_SIZE), dtype=np.float32)
         out = np.empty((1, tr.OUT_SIZE))
-        tr.step_batch(
+        tr.step_batch_with_ends(
             self._states, self._estimator, self._episode, commands, noise, self._disturbances,
-            self._coefficients, self._cfg, observations, out,
+            self._coefficients, self._cfg, observations, out, self._ends,
         )
         row = out[0]
         self._last_out = row
         info = self._info(row)
-        if row[tr.OUT_PHYSICS_ERROR]:
+        ends = self._ends
+        if ends[tr.END_PHYSICS_ERROR, 0]:
             info["physics_error"] = (
                 f"the state became non-finite at t = {self._episode[0, 0] * self.dt:.6g} s; the "
                 f"episode keeps its last finite state {self._states[0].tolist()}"
             )
         if self.render_mode == "human" and self._episode[0, 0] % self._steps_per_frame == 0:
             self.render()
-        return observations[0], float(row[tr.OUT_REWARD]), bool(row[tr.OUT_TERMINATED]), False, info
+        return observations[0], float(ends[tr.END_REWARD, 0]), bool(ends[tr.END_TERMINATED, 0]), False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -467,7 +469,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._zero_noise if shape == self._zero_noise.shape else np.zeros(shape)
 
     def _info(self, row: np.ndarray) -> dict[str, Any]:
-        tracking_start = float(row[tr.OUT_TRACKING_START])
+        tracking_start = float(self._episode[0, tr.EPISODE_TRACKING_START])
         caught = not math.isnan(tracking_start)
         return {
             "state": row[tr.OUT_STATE],

@@ -175,7 +175,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._started = True
         tracking_start, time = np.empty(self.num_envs), np.empty(self.num_envs)
         physics_error = np.empty(self.num_envs, dtype=bool)
-        swinging = tr.info_columns(out, self._episode, self.dt, tracking_start, time, physics_error)
+        swinging = tr.info_columns(self._episode, self.dt, tracking_start, time, physics_error)
         info = self._info(out, tracking_start, time, physics_error, swinging)
         info.update(self._params_info(indices, mask))
         self._last_observations, self._last_out = observations, out

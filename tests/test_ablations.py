@@ -60,11 +60,8 @@ def test_the_column_variants_leave_only_their_columns_of_out_unwritten(ablations
         removed[variant.name] = [line.split("=")[0].strip() for line in variant.anchor.splitlines()]
     assert removed == {
         "out's state and measurement columns": ["out[i, 0], out[i, 1], out[i, 2], out[i, 3]", "out[i, 4], out[i, 5]"],
-        "out's reward, termination, physics-error and tracking-start columns": [
-            "out[i, OUT_REWARD]", "out[i, OUT_TERMINATED]", "out[i, OUT_PHYSICS_ERROR]", "out[i, OUT_TRACKING_START]",
-        ],
     }
-    assert tr.OUT_SIZE == 16  # the other 10 columns stay written
+    assert tr.OUT_SIZE == 12  # the other 6 columns stay written
 
 
 def test_the_chunk_variants_change_only_the_number_of_episodes_per_chunk(ablations) -> None:  # type: ignore[no-untyped-def]
@@ -170,7 +167,9 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
     """docs/ablations.json is a whole record of the script (its report renders, every variant of
     the script in it) and the README quotes its savings and its noise."""
     record = json.loads((REPOSITORY / "docs" / "ablations.json").read_text())
-    assert list(record["parts"]) == [variant.name for variant in ablations.VARIANTS]
+    current = [name for name in record["parts"] if name not in ablations.RETIRED_VARIANTS]
+    assert current == [variant.name for variant in ablations.VARIANTS]
+    assert not set(ablations.RETIRED_VARIANTS) & {variant.name for variant in ablations.VARIANTS}
     report = ablations.markdown(record)
     readme = " ".join((REPOSITORY / "README.md").read_text().split())
     saved = ablations.savings(record)
@@ -195,7 +194,7 @@ def test_the_recorded_ablations_are_the_readmes(ablations) -> None:  # type: ign
     untouched = record["figures"][ablations.REFERENCE]["physics"]
     assert f"only the outputs took {noise[0]:.1f}-{noise[1]:.1f} ns against the unchanged copy's {untouched:.1f}." \
         in readme
-    columns = [variant.name for variant in _columns(ablations)]
+    columns = [variant.name for variant in _columns(ablations)] + list(ablations.RETIRED_VARIANTS)
     assert f"unwritten saves {saved[columns[0]]:.1f} ns, and its reward, termination, physics-error and " in readme
     assert f"of their own) {saved[columns[1]]:.1f} ns: under 3 % of the transition each" in readme
     assert all(abs(saved[name]) < 0.03 * reference for name in columns)

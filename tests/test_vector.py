@@ -631,6 +631,39 @@ def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_u
                     assert np.array_equal(record[-1][key][i:i + 1], single[-1][key]), (step, i, key)
 
 
+
+@pytest.mark.parametrize("num_envs", [3, tr._FEW + 5])
+def test_the_single_envs_table_of_ends_holds_the_vector_envs_ends(num_envs: int) -> None:
+    """``step_batch_with_ends`` (the single env's transition) writes to its (3, N) table the
+    rewards, terminations and physics-error flags that the vector env's step returns for the same
+    state and actions, in scalars (a few episodes) and in chunks, with a sub-env that blows up; its
+    observations and ``out`` are the vector env's too."""
+    starts = np.tile([0.1, 0.05, 0.0, 0.0], (num_envs, 1))
+    starts[1, 2:] = 1e300
+    vec = make_vec(TRACK_ID, num_envs)
+    vec.reset(seed=3, options={"state": starts})
+    raw, flagged = vec.unwrapped, []
+    for action in random_actions(num_envs, 2, seed=5):
+        arrays = [raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.empty((num_envs, 2)),
+                  raw._noise.copy(), raw._disturbances.copy(), raw._coefficients.copy(), raw._cfg.copy()]
+        assert tr.prepare_commands(action, arrays[6][tr.TABLE_VOLTAGE_LIMIT], arrays[3])
+        stepping = ~raw._needs_reset  # the vector env restarts the others instead
+        observations, reward, terminated, _, info = vec.step(action)
+        table = np.full((tr.END_TABLE_SIZE, num_envs), np.nan)
+        own_observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
+        out = np.empty((num_envs, tr.OUT_SIZE))
+        tr.step_batch_with_ends(*arrays, own_observations, out, table)
+        np.testing.assert_array_equal(table[tr.END_REWARD, stepping], reward[stepping])
+        np.testing.assert_array_equal(table[tr.END_TERMINATED, stepping], terminated[stepping].astype(float))
+        np.testing.assert_array_equal(
+            table[tr.END_PHYSICS_ERROR, stepping], info["physics_error"][stepping].astype(float)
+        )
+        np.testing.assert_array_equal(own_observations[stepping], observations[stepping])
+        np.testing.assert_array_equal(out[stepping, tr.OUT_STATE], info["state"][stepping])
+        flagged.append(np.flatnonzero(table[tr.END_PHYSICS_ERROR]).tolist())
+    assert flagged[0] == [1]  # the sub-env that blows up, on the first step
+
+
 # --- rendering -------------------------------------------------------------------------------
 
 

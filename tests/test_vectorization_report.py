@@ -26,7 +26,7 @@ def test_its_arguments_run_the_transitions_chunk_loops(report) -> None:  # type:
     tr._advance(*advance)
     tr._finish_all(*finish)
     assert np.isfinite(applied).all() and np.isfinite(observations).all()
-    assert np.isfinite(out[:, : tr.OUT_TRACKING_START]).all()  # (the tracking start is NaN before the catch)
+    assert np.isfinite(out).all()
     assert finish[2][:, tr.EPISODE_STEPS].tolist() == [1.0] * num_envs
 
 
