@@ -456,7 +456,7 @@ def transition_inputs(raw: Any) -> dict[str, np.ndarray]:
     ``step_batch`` but its outputs), with zero commands."""
     return {
         "states": raw._states.copy(), "estimator": raw._estimator.copy(), "episode": raw._episode.copy(),
-        "commands": np.zeros((raw.num_envs, 2)), "noise": raw._noise.copy(),
+        "commands": np.zeros((2, raw.num_envs)), "noise": raw._noise.copy(),
         "disturbances": raw._disturbances.copy(), "coefficients": raw._coefficients.copy(), "cfg": raw._cfg.copy(),
     }
 

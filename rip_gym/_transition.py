@@ -42,6 +42,11 @@ OUT_SIZE = 12
 # Columns of the per-episode bookkeeping: control steps taken, tracking start time t0 (NaN before).
 EPISODE_STEPS, EPISODE_TRACKING_START = 0, 1
 
+# Rows of the (2, N) commands: the commanded voltage [V] and the clipped normalized action (for the
+# penalty), one contiguous row each, which the chunk loops read on the SIMD lanes (as rows of the
+# columns (N, 2) they were read one lane at a time).
+COMMAND_VOLTAGE, COMMAND_ACTION = 0, 1
+
 # Rows of the (3, N) table of a step's ends that the single env passes (_write_ends with ends =
 # (table,)): the reward, the termination flag and the physics-error flag (1.0 or 0.0).
 END_REWARD, END_TERMINATED, END_PHYSICS_ERROR = 0, 1, 2
@@ -184,7 +189,8 @@ def _advance_chunk(
         _physics_config(cfg)
     )
     end = first + m
-    states, estimator, commands, noise = states[first:end], estimator[first:end], commands[first:end], noise[first:end]
+    states, estimator, noise = states[first:end], estimator[first:end], noise[first:end]
+    commanded_voltages = commands[COMMAND_VOLTAGE, first:end]
     episode = episode[first:end]
     applied_voltage, applied_error = applied[APPLIED_VOLTAGE, first:end], applied[APPLIED_PHYSICS_ERROR, first:end]
     voltage_limits = coefficients[TABLE_VOLTAGE_LIMIT, first:end]
@@ -196,17 +202,17 @@ def _advance_chunk(
         coefficients[6, first:end], coefficients[7, first:end], coefficients[8, first:end],
         coefficients[9, first:end], coefficients[10, first:end], coefficients[11, first:end],
     )
-    # The rows read and written as flat arrays (row k at 4 k, 2 k for the commands and the episode: a
+    # The rows read and written as flat arrays (row k at 4 k, 2 k for the episode: a
     # stride the compiler knows), one loop per array: a loop over all of them, indexing the rows, ran
     # one episode at a time. LLVM leaves the chunk's first loop off the SIMD lanes, whichever it is
     # ("cannot identify array bounds" or "not beneficial": vectorization_report.py), so the first is
     # the one with the least to do.
     flat_states, flat_estimator = states.reshape(-1), estimator.reshape(-1)
-    flat_commands, flat_episode = commands.reshape(-1), episode.reshape(-1)
+    flat_episode = episode.reshape(-1)
     for k in range(m):
         arm_torque[k] = pendulum_torque[k] = 0.0
     for k in range(m):
-        volts[k] = _amplifier(flat_commands[2 * k], voltage_limits[k], deadbands[k])
+        volts[k] = _amplifier(commanded_voltages[k], voltage_limits[k], deadbands[k])
     for k in range(m):
         counts_per_radian[k] = encoder_counts[k] / (2.0 * math.pi) if quantize else 0.0
     for k in range(m):
@@ -304,7 +310,7 @@ def _advance(
             theta_measured, alpha_measured = estimator[i, 0], estimator[i, 1]
             omega_estimate, beta_estimate = estimator[i, 2], estimator[i, 3]
             volts = _amplifier(
-                commands[i, 0], coefficients[TABLE_VOLTAGE_LIMIT, i], coefficients[TABLE_DEADBAND, i]
+                commands[COMMAND_VOLTAGE, i], coefficients[TABLE_VOLTAGE_LIMIT, i], coefficients[TABLE_DEADBAND, i]
             )
             counts_per_radian = coefficients[TABLE_ENCODER_COUNTS, i] / (2.0 * math.pi) if quantize else 0.0
             c = (
@@ -469,8 +475,9 @@ def _finish_chunk(
     end = first + m
     rows = indices[first:end]
     # views of the chunk's rows, indexed from 0, as in _advance_chunk
-    commands, voltages, errors = (
-        commands[first:end], applied[APPLIED_VOLTAGE, first:end], applied[APPLIED_PHYSICS_ERROR, first:end]
+    actions, voltages, errors = (
+        commands[COMMAND_ACTION, first:end], applied[APPLIED_VOLTAGE, first:end],
+        applied[APPLIED_PHYSICS_ERROR, first:end],
     )
     if every_episode:
         states, estimator, episode = states[first:end], estimator[first:end], episode[first:end]
@@ -480,7 +487,7 @@ def _finish_chunk(
         i = k if every_episode else rows[k]
         th[k], al[k] = states[i, 0], states[i, 1]
         steps[k], t0[k] = episode[i, EPISODE_STEPS], episode[i, EPISODE_TRACKING_START]
-        alpha_measured[k], action[k], failed[k] = estimator[i, 1], commands[k, 1], errors[k]
+        alpha_measured[k], action[k], failed[k] = estimator[i, 1], actions[k], errors[k]
     # Three loops, not one: an iteration that chains the catch, the phase and its sine and cosine
     # waits on that whole chain before the next can start (benchmarks/speed.py's section on the RK4
     # loop shows the same for the physics).
@@ -643,8 +650,8 @@ def _finish_episodes(
     (every episode, in order, if ``every_episode``) at their current state and time, written to
     ``episode``, ``out`` (with the voltage and physics-error flag of ``applied``, see
     :func:`_advance`) and ``observations``, and the step's ends to ``ends`` (:func:`_write_ends`).
-    ``commands`` (K, 2) and ``applied`` (2, K) hold the k-th of ``indices`` in their k-th row and
-    column, so that a restart of a few episodes passes a few zeros. Batch-first, as
+    ``commands`` (2, K) and ``applied`` (2, K) hold the k-th of ``indices`` in their k-th column,
+    so that a restart of a few episodes passes a few zeros. Batch-first, as
     :func:`_advance`."""
     n = indices.shape[0]
     if n <= _FEW:  # one episode at a time, in scalars, as in _advance
@@ -663,7 +670,8 @@ def _finish_episodes(
             sin_phase, cos_phase = _sincos(frequency * (time - t0) if not math.isnan(t0) else 0.0)
             sin_seen, cos_seen = _sincos(al if state_seen else alpha_measured)
             theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = _outputs(
-                th, al, t0, commands[k, 1], failed, sin_phase, cos_phase, amplitude, frequency, voltage_penalty,
+                th, al, t0, commands[COMMAND_ACTION, k], failed, sin_phase, cos_phase, amplitude, frequency,
+                voltage_penalty,
                 fall_angle, arm_limit,
             )
             _store_outputs(
@@ -758,8 +766,9 @@ def step_batch(
     states : (N, 4) true states, updated.
     estimator : (N, 4) [measured theta, measured alpha, omega estimate, beta estimate], updated.
     episode : (N, 2) [control steps taken, tracking start time (NaN before)], updated.
-    commands : (N, 2) [commanded voltage V, clipped normalized action (for the penalty)].
-        These four C-contiguous: a large batch reads them as flat arrays.
+    commands : (2, N) rows ``COMMAND_VOLTAGE`` (commanded voltage V) and ``COMMAND_ACTION``
+        (clipped normalized action, for the penalty).
+        These four C-contiguous: a large batch reads the first three as flat arrays.
     noise : (N, decimation, 2) standard normals for the encoder noise of each physics step.
     disturbances : (N, M, 4) impulses [start s, torque N m, duration s, joint index]; each
         physics step gets the pulse's torque averaged over the step (exact angular impulse).
@@ -823,7 +832,7 @@ def observe_batch(
         estimator[i, 1] = _encoder(states[i, 1] + sigma * noise[i, 0, 1], counts_per_radian)
         estimator[i, 2], estimator[i, 3] = states[i, 2], states[i, 3]
     k = indices.shape[0]
-    _finish(indices, states, estimator, episode, np.zeros((k, 2)), cfg, np.zeros((2, k)), observations, out)
+    _finish(indices, states, estimator, episode, np.zeros((2, k)), cfg, np.zeros((2, k)), observations, out)
 
 
 @_jit
@@ -854,8 +863,8 @@ def restart_batch(
 
 @_jit
 def prepare_commands(actions: np.ndarray, voltage_limits: np.ndarray, commands: np.ndarray) -> bool:
-    """Commands of a batch of normalized actions ``(N, 1)``: ``commands[:, 1]`` the action clipped
-    to [-1, 1], ``commands[:, 0]`` that times the episode's voltage limit [V] (``voltage_limits``
+    """Commands (2, N) of a batch of normalized actions ``(N, 1)``: row ``COMMAND_ACTION`` the action
+    clipped to [-1, 1], row ``COMMAND_VOLTAGE`` that times the episode's voltage limit [V] (``voltage_limits``
     (N,), the row ``TABLE_VOLTAGE_LIMIT`` of :func:`coefficient_table`). False (and ``commands``
     unspecified) if an action is not finite."""
     finite = True
@@ -863,8 +872,8 @@ def prepare_commands(actions: np.ndarray, voltage_limits: np.ndarray, commands: 
         value = float(actions[i, 0])
         finite &= math.isfinite(value)
         clipped = min(max(value, -1.0), 1.0)
-        commands[i, 1] = clipped
-        commands[i, 0] = clipped * voltage_limits[i]
+        commands[COMMAND_ACTION, i] = clipped
+        commands[COMMAND_VOLTAGE, i] = clipped * voltage_limits[i]
     return finite
 
 

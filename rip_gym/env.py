@@ -358,7 +358,7 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
         self._disturbances = np.zeros((1, 0, 4))
         self._zero_noise = np.zeros((1, self.config.decimation, 2))
         self._pending_volts: list[float] = []
-        self._commands = np.zeros((1, 2))
+        self._commands = np.zeros((2, 1))
         self._ends = np.zeros((tr.END_TABLE_SIZE, 1))  # the step's (_transition.step_batch_with_ends)
         self._last_out: np.ndarray | None = None
         self.episode_params = self.config.params
@@ -408,8 +408,8 @@ class RotaryPendulumEnv(gym.Env[np.ndarray, np.ndarray]):
             self._pending_volts.append(commanded)
             commanded = self._pending_volts.pop(0)
         commands = self._commands
-        commands[0, 0] = commanded
-        commands[0, 1] = normalized
+        commands[tr.COMMAND_VOLTAGE, 0] = commanded
+        commands[tr.COMMAND_ACTION, 0] = normalized
         noise = self._draw_noise((1, self.config.decimation, 2))
         observations = np.empty((1, tr.OBSERVATION_SIZE), dtype=np.float32)
         out = np.empty((1, tr.OUT_SIZE))

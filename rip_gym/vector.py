@@ -104,7 +104,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._episode = np.zeros((n, 2))
         self._param_array = np.repeat(params_to_array([self.config.params]), n, axis=0)
         self._coefficients = tr.coefficient_table(self._param_array)
-        self._commands = np.empty((n, 2))
+        self._commands = np.empty((2, n))
         self._disturbances = np.zeros((n, len(self.config.scenario.disturbances), 4))
         self._pending_volts = np.zeros((n, self._delay))
         self._noise = np.zeros((n, decimation, 2))
@@ -203,8 +203,8 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             if not tr.prepare_commands(actions, self._coefficients[tr.TABLE_VOLTAGE_LIMIT], commands):
                 validate_action(actions, (n, 1))  # raises: an action is not finite
             if self._delay:
-                commanded = commands[:, 0].copy()
-                commands[:, 0] = self._pending_volts[:, 0]
+                commanded = commands[tr.COMMAND_VOLTAGE].copy()
+                commands[tr.COMMAND_VOLTAGE] = self._pending_volts[:, 0]
                 self._pending_volts = np.concatenate([self._pending_volts[:, 1:], commanded[:, None]], axis=1)
             if resetting.size:  # drawn now; the transition steps their rows too, then restarts them
                 starts, first_noise = self._draw_episodes(resetting, {})

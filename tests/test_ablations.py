@@ -127,7 +127,7 @@ def test_timing_and_report_on_the_transition_itself(ablations, monkeypatch) -> N
     rng = np.random.default_rng(0)
     state = {
         "states": rng.normal(0.0, 0.1, (n, 4)), "estimator": np.zeros((n, 4)), "episode": np.zeros((n, 2)),
-        "commands": np.zeros((n, 2)), "noise": np.zeros((n, 1, 2)), "disturbances": np.zeros((n, 0, 4)),
+        "commands": np.zeros((2, n)), "noise": np.zeros((n, 1, 2)), "disturbances": np.zeros((n, 0, 4)),
         "coefficients": np.ones((tr.TABLE_SIZE, n)), "cfg": np.zeros(tr.CFG_SIZE),
     }
     state["cfg"][[tr.CFG_PHYSICS_DT, tr.CFG_SUBSTEPS, tr.CFG_DECIMATION]] = 1e-3, 1.0, 1.0

@@ -36,7 +36,7 @@ def _run_filter(start_state: np.ndarray, estimator: np.ndarray, volts: float, st
     params = params_to_array([rip_gym.QubeServo2Params.ideal()])
     states, memory = start_state[None].copy(), estimator[None].copy()
     episode = np.zeros((1, 2))
-    commands = np.array([[volts, volts / 10.0]])
+    commands = np.array([[volts], [volts / 10.0]])
     noise = np.zeros((1, 1, 2))
     disturbances = np.zeros((1, 0, 4))
     observations = np.empty((1, tr.OBSERVATION_SIZE), dtype=np.float32)

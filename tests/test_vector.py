@@ -644,7 +644,7 @@ def test_the_single_envs_table_of_ends_holds_the_vector_envs_ends(num_envs: int)
     vec.reset(seed=3, options={"state": starts})
     raw, flagged = vec.unwrapped, []
     for action in random_actions(num_envs, 2, seed=5):
-        arrays = [raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.empty((num_envs, 2)),
+        arrays = [raw._states.copy(), raw._estimator.copy(), raw._episode.copy(), np.empty((2, num_envs)),
                   raw._noise.copy(), raw._disturbances.copy(), raw._coefficients.copy(), raw._cfg.copy()]
         assert tr.prepare_commands(action, arrays[6][tr.TABLE_VOLTAGE_LIMIT], arrays[3])
         stepping = ~raw._needs_reset  # the vector env restarts the others instead
