@@ -31,7 +31,7 @@ CFG_SIZE = 13
 # Columns of the float64 per-episode output row (the arrays of the step's info). The reward,
 # termination, physics-error flag and tracking start go to the step's ends (_write_ends) and the
 # episode table instead: the vector env has them there, and four more columns of a large batch's
-# rows to store made its step about 5 % slower.
+# rows to store made its step about 7-9 % slower at N = 8192 (docs/lean-out-ab-8192.json).
 OUT_STATE = slice(0, 4)
 OUT_MEASUREMENT = slice(4, 6)
 OUT_VOLTAGE = 6
@@ -758,6 +758,7 @@ def step_batch(
     cfg: np.ndarray,
     observations: np.ndarray,
     out: np.ndarray,
+    ends: np.ndarray | None = None,
 ) -> None:
     """Advance every episode by one control period, in place.
 
@@ -777,34 +778,20 @@ def step_batch(
     cfg : (CFG_SIZE,) configuration.
     observations : (N, 8) float32, written.
     out : (N, OUT_SIZE) float64, written.
+    ends : (END_TABLE_SIZE, N) float64, written if given: the step's ends that are not in ``out``,
+        the reward, termination flag and physics-error flag (1.0 or 0.0) in the rows
+        ``END_REWARD``, ``END_TERMINATED``, ``END_PHYSICS_ERROR`` (the single env's; one array,
+        whose type numba reads faster than a tuple's).
 
     A step whose state turns non-finite is not committed: the episode keeps its previous state
     and reports ``physics_error`` (and terminates).
     """
-    _step_episodes(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, ())
-
-
-@_jit
-def step_batch_with_ends(
-    states: np.ndarray,
-    estimator: np.ndarray,
-    episode: np.ndarray,
-    commands: np.ndarray,
-    noise: np.ndarray,
-    disturbances: np.ndarray,
-    coefficients: np.ndarray,
-    cfg: np.ndarray,
-    observations: np.ndarray,
-    out: np.ndarray,
-    ends: np.ndarray,
-) -> None:
-    """:func:`step_batch`, which also writes the step's ends that are not in ``out`` to ``ends``,
-    a (END_TABLE_SIZE, N) float64 table: the reward, termination flag and physics-error flag (1.0
-    or 0.0) in the rows ``END_REWARD``, ``END_TERMINATED``, ``END_PHYSICS_ERROR`` (the single env's;
-    one array, whose type numba reads faster than a tuple's)."""
-    _step_episodes(
-        states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, (ends,)
-    )
+    if ends is None:
+        _step_episodes(states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, ())
+    else:
+        _step_episodes(
+            states, estimator, episode, commands, noise, disturbances, coefficients, cfg, observations, out, (ends,)
+        )
 
 
 @_jit

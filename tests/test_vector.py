@@ -634,7 +634,7 @@ def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_u
 
 @pytest.mark.parametrize("num_envs", [3, tr._FEW + 5])
 def test_the_single_envs_table_of_ends_holds_the_vector_envs_ends(num_envs: int) -> None:
-    """``step_batch_with_ends`` (the single env's transition) writes to its (3, N) table the
+    """``step_batch`` with a table of ends (the single env's transition) writes to its (3, N) table the
     rewards, terminations and physics-error flags that the vector env's step returns for the same
     state and actions, in scalars (a few episodes) and in chunks, with a sub-env that blows up; its
     observations and ``out`` are the vector env's too."""
@@ -652,7 +652,7 @@ def test_the_single_envs_table_of_ends_holds_the_vector_envs_ends(num_envs: int)
         table = np.full((tr.END_TABLE_SIZE, num_envs), np.nan)
         own_observations = np.empty((num_envs, tr.OBSERVATION_SIZE), np.float32)
         out = np.empty((num_envs, tr.OUT_SIZE))
-        tr.step_batch_with_ends(*arrays, own_observations, out, table)
+        tr.step_batch(*arrays, own_observations, out, table)
         np.testing.assert_array_equal(table[tr.END_REWARD, stepping], reward[stepping])
         np.testing.assert_array_equal(table[tr.END_TERMINATED, stepping], terminated[stepping].astype(float))
         np.testing.assert_array_equal(
