@@ -198,8 +198,7 @@ def map_jobs(
     running cluster, ``pip install "rip-gym[cluster]"``) they run as Ray tasks instead, each
     retried if its worker dies. Results keep the order of ``jobs`` and do not depend on where the
     jobs ran (each is a pure function of its job). In a pool every process, this one included,
-    runs torch on one thread (:func:`_one_torch_thread`). It returns when the jobs have ended;
-    the pool's processes exit after, beside the caller.
+    runs torch on one thread (:func:`_one_torch_thread`).
     """
     if address:
         ray = init_ray(address)
@@ -238,37 +237,34 @@ def map_jobs(
             condition.notify_all()
 
     context = multiprocessing.get_context("spawn")
-    with _one_torch_thread():
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context)
-        try:
-            def submit() -> None:
-                index = take()
-                if index is not None:
-                    pool.submit(function, jobs[index]).add_done_callback(
-                        lambda future, index=index: collect(index, future)
-                    )
+    with (
+        _one_torch_thread(),
+        ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool,
+    ):
 
-            def collect(index: int, future: Future[Any]) -> None:
-                submit()  # the next job first, so that ``running`` never drops to 0 in between
-                error = future.exception()
-                finish(index, None if error is not None else future.result(), error)
+        def submit() -> None:
+            index = take()
+            if index is not None:
+                pool.submit(function, jobs[index]).add_done_callback(
+                    lambda future, index=index: collect(index, future)
+                )
 
-            for _ in range(min(workers, len(jobs)) - 1):
-                submit()
-            while (index := take()) is not None:
-                try:
-                    value = function(jobs[index])
-                except Exception as error:  # noqa: BLE001 - re-raised below, once the pool's jobs have ended
-                    finish(index, error=error)
-                else:
-                    finish(index, value)
-            with condition:
-                condition.wait_for(lambda: running[0] == 0)
-        finally:
-            # Once the jobs have ended, the pool's processes exit while this one goes on: their
-            # interpreters' teardown takes about half a second, and this interpreter joins them at
-            # its exit.
-            pool.shutdown(wait=False, cancel_futures=True)
+        def collect(index: int, future: Future[Any]) -> None:
+            submit()  # the next job first, so that ``running`` never drops to 0 in between
+            error = future.exception()
+            finish(index, None if error is not None else future.result(), error)
+
+        for _ in range(min(workers, len(jobs)) - 1):
+            submit()
+        while (index := take()) is not None:
+            try:
+                value = function(jobs[index])
+            except Exception as error:  # noqa: BLE001 - re-raised below, once the pool's jobs have ended
+                finish(index, error=error)
+            else:
+                finish(index, value)
+        with condition:
+            condition.wait_for(lambda: running[0] == 0)
     if errors:
         raise errors[0]
     return results

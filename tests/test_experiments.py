@@ -592,36 +592,6 @@ def test_map_jobs_in_processes_keeps_the_order() -> None:
         common.map_jobs(math.sqrt, [4.0, -1.0, 9.0, -4.0], workers=2)
 
 
-_SLOW_EXIT_SECONDS = 2.0
-
-
-def _exit_slowly(_: int) -> int:
-    """The id of the process that runs this job; a process of a pool then takes
-    ``_SLOW_EXIT_SECONDS`` to exit."""
-    import atexit
-    import multiprocessing
-    import time
-
-    if multiprocessing.parent_process() is not None and not getattr(_exit_slowly, "registered", False):
-        atexit.register(time.sleep, _SLOW_EXIT_SECONDS)
-        _exit_slowly.registered = True  # type: ignore[attr-defined]
-    return os.getpid()
-
-
-def test_map_jobs_returns_when_the_jobs_end_not_when_its_pool_has_exited() -> None:
-    """map_jobs does not wait for the pool's processes to exit (an interpreter's teardown takes
-    about half a second): they exit while the caller goes on."""
-    import multiprocessing
-
-    pids = common.map_jobs(_exit_slowly, [0, 1, 2], workers=2)
-    (pool_pid,) = set(pids) - {os.getpid()}
-    try:
-        assert pool_pid in [child.pid for child in multiprocessing.active_children()]
-    finally:
-        for child in multiprocessing.active_children():
-            child.join(10 * _SLOW_EXIT_SECONDS)
-
-
 def _torch_threads(_: int) -> tuple[int, int]:
     """(process id, torch's thread count) in the process that runs this job."""
     import torch
