@@ -48,21 +48,29 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys) -> None:  # 
     assert "--runs must be >= 1; got 0" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("name", "times"), [("compare-ab", "{:.0f}-{:.0f} s"), ("table2-ab", "{:.1f}-{:.1f} s")])
-def test_the_readme_and_the_history_quote_the_records(name: str, times: str) -> None:
-    """docs/compare-ab.json and docs/table2-ab.json found the same results in both trees; the
-    README quotes each command, median ratio with its range and this tree's times, the
-    nineteenth round of docs/speed-history.md each command."""
+@pytest.mark.parametrize(("name", "baseline", "times", "in_readme"), [
+    ("compare-ab", "878a56b", "{:.0f}-{:.0f} s", True),
+    ("table2-ab", "878a56b", "{:.1f}-{:.1f} s", True),
+    ("table2-since-c1ccce5-ab", "c1ccce5", "{:.1f}-{:.1f} s", True),
+    ("map-jobs-table2-ab", "15dbee9", "{:.1f}-{:.1f} s", False),
+])
+def test_the_readme_and_the_history_quote_the_records(name: str, baseline: str, times: str, in_readme: bool) -> None:
+    """The A/B records of the experiments' wall time found the same results in both trees; the
+    README's AMD paragraph quotes the command, median ratio with its range and this tree's times of
+    those it cites, and docs/speed-history.md the command and figures of each (the nineteenth and
+    twenty-fourth rounds)."""
     record = json.loads((REPOSITORY / "docs" / f"{name}.json").read_text())
-    assert record["same_results"] and record["baseline"] == "878a56b"
+    assert record["same_results"] and record["baseline"] == baseline
     ratios = [after / before for before, after in zip(record["baseline_s"], record["tree_s"])]
     figures = f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x)"
-    readme = " ".join((REPOSITORY / "README.md").read_text().split())
-    start = readme.index("**The same benchmark on the AMD EPYC host.**")
-    paragraph = readme[start : readme.index("**", start + 50)]
-    assert figures in paragraph and times.format(min(record["tree_s"]), max(record["tree_s"])) in paragraph
-    assert f"docs/{name}.json" in paragraph
-    assert f"`{record['command']}`" in paragraph
+    tree_times = times.format(min(record["tree_s"]), max(record["tree_s"]))
+    if in_readme:
+        readme = " ".join((REPOSITORY / "README.md").read_text().split())
+        start = readme.index("**The same benchmark on the AMD EPYC host.**")
+        paragraph = readme[start : readme.index("**", start + 50)]
+        assert figures in paragraph and tree_times in paragraph
+        assert f"docs/{name}.json" in paragraph
+        assert f"`{record['command']}`" in paragraph
     history = " ".join((REPOSITORY / "docs" / "speed-history.md").read_text().split())
     assert f"`{record['command']}`" in history
     assert f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x" in history
