@@ -556,9 +556,9 @@ def _write_ends_table(ends: tuple, columns: tuple, first: int, m: int) -> None:
     array to pass."""
     table = ends[0]
     failed, reward, ended = columns[6], columns[16], columns[17]
+    end = first + m
     rewards, terminated, physics_error = (
-        table[END_REWARD, first:first + m], table[END_TERMINATED, first:first + m],
-        table[END_PHYSICS_ERROR, first:first + m],
+        table[END_REWARD, first:end], table[END_TERMINATED, first:end], table[END_PHYSICS_ERROR, first:end]
     )
     for k in range(m):
         rewards[k], terminated[k], physics_error[k] = reward[k], ended[k], failed[k]
@@ -671,8 +671,7 @@ def _finish_episodes(
             sin_seen, cos_seen = _sincos(al if state_seen else alpha_measured)
             theta_d, omega_d, accel_d, error_theta, error_alpha, reward, terminated = _outputs(
                 th, al, t0, commands[COMMAND_ACTION, k], failed, sin_phase, cos_phase, amplitude, frequency,
-                voltage_penalty,
-                fall_angle, arm_limit,
+                voltage_penalty, fall_angle, arm_limit,
             )
             _store_outputs(
                 i, states, estimator, seen, episode, observations, out, t0, applied[APPLIED_VOLTAGE, k], theta_d,

@@ -631,7 +631,6 @@ def test_a_chunked_batch_keeps_the_last_finite_state_of_the_sub_envs_that_blow_u
                     assert np.array_equal(record[-1][key][i:i + 1], single[-1][key]), (step, i, key)
 
 
-
 @pytest.mark.parametrize("num_envs", [3, tr._FEW + 5])
 def test_the_single_envs_table_of_ends_holds_the_vector_envs_ends(num_envs: int) -> None:
     """``step_batch`` with a table of ends (the single env's transition) writes to its (3, N) table the
