@@ -67,7 +67,8 @@ def observer_controller_step(
     gamma_y: np.ndarray,
     feedforward: np.ndarray,
     innovation_gain: np.ndarray,
-    filter_pole: float,
+    filter_pole: np.ndarray,
+    design_of_row: np.ndarray,
     voltage_limit: float,
     compensate: bool,
     known_input: np.ndarray,
@@ -75,44 +76,52 @@ def observer_controller_step(
 ) -> None:
     """One step of the LQR (``compensate=False``) or EID-LQR controller for every row, in place.
 
+    The controller's matrices are stacked over M designs (leading axis); row i uses design
+    ``design_of_row[i]``, or design 0 for every row when ``design_of_row`` is empty.
+
     Parameters
     ----------
     observations : (N, 8) env observations.
     memory : (N, 5) [x_hat (4), d_f], updated to the next step's values.
-    gain : (4,) K. phi : (4, 4), gamma_u : (4,), gamma_y : (4, 2) discretized observer.
-    feedforward : (2,) u_d gains on [omega_d, d omega_d/dt]. innovation_gain : (2,) B+ L.
-    filter_pole : exp(-T / tau). voltage_limit : [V]. compensate : subtract d_f (eq. 34).
+    gain : (M, 4) K. phi : (M, 4, 4), gamma_u : (M, 4), gamma_y : (M, 4, 2) discretized observer.
+    feedforward : (M, 2) u_d gains on [omega_d, d omega_d/dt]. innovation_gain : (M, 2) B+ L.
+    filter_pole : (M,) exp(-T / tau).
+    design_of_row : (N,) or (0,) int, the design of each row.
+    voltage_limit : [V]. compensate : subtract d_f (eq. 34).
     known_input : (N,) volts added to the control law's output u_f (e.g. a residual agent's
         action): the observer is driven by, and the EID (16) credits, u_f plus this input, so it
         is not estimated as a disturbance. Zeros give the paper's controller exactly.
     volts : (N,) commanded voltage, written.
     """
+    every_row_design_0 = design_of_row.shape[0] == 0
     for i in range(observations.shape[0]):
+        d = 0 if every_row_design_0 else design_of_row[i]
         theta = observations[i, 0]
         alpha = math.atan2(observations[i, 1], observations[i, 2])
         theta_d, omega_d, omega_d_rate = observations[i, 5], observations[i, 6], observations[i, 7]
         x0, x1, x2, x3 = memory[i, 0], memory[i, 1], memory[i, 2], memory[i, 3]
         filtered_eid = memory[i, 4]
         nominal = (
-            feedforward[0] * omega_d
-            + feedforward[1] * omega_d_rate
-            + gain[0] * (theta_d - x0)
-            - gain[1] * x1
-            + gain[2] * (omega_d - x2)
-            - gain[3] * x3
+            feedforward[d, 0] * omega_d
+            + feedforward[d, 1] * omega_d_rate
+            + gain[d, 0] * (theta_d - x0)
+            - gain[d, 1] * x1
+            + gain[d, 2] * (omega_d - x2)
+            - gain[d, 3] * x3
             + known_input[i]
         )
         command = nominal - filtered_eid if compensate else nominal
         if compensate:
             applied = min(max(command, -voltage_limit), voltage_limit)
             eid_estimate = (
-                innovation_gain[0] * (theta - x0) + innovation_gain[1] * (alpha - x1) + nominal - applied
+                innovation_gain[d, 0] * (theta - x0) + innovation_gain[d, 1] * (alpha - x1)
+                + nominal - applied
             )
-            memory[i, 4] = filter_pole * filtered_eid + (1.0 - filter_pole) * eid_estimate
+            memory[i, 4] = filter_pole[d] * filtered_eid + (1.0 - filter_pole[d]) * eid_estimate
         for row in range(4):
             memory[i, row] = (
-                phi[row, 0] * x0 + phi[row, 1] * x1 + phi[row, 2] * x2 + phi[row, 3] * x3
-                + gamma_u[row] * nominal + gamma_y[row, 0] * theta + gamma_y[row, 1] * alpha
+                phi[d, row, 0] * x0 + phi[d, row, 1] * x1 + phi[d, row, 2] * x2 + phi[d, row, 3] * x3
+                + gamma_u[d, row] * nominal + gamma_y[d, row, 0] * theta + gamma_y[d, row, 1] * alpha
             )
         volts[i] = command
 

@@ -7,6 +7,8 @@ reads only the env's observation (encoder angles, filtered rates, reference; see
 :data:`rip_gym.OBSERVATION_NAMES`), never ``info["state"]``, works on one observation ``(8,)`` or a
 batch ``(N, 8)``, returns the env's normalized action, and keeps its observer and filter memory in
 ``state`` (shape ``(N, state_size)``), resetting a row where ``episode_start`` is true.
+:class:`LQRPolicy` and :class:`EIDLQRPolicy` also take a sequence of designs: one controller per
+row, all stepped in one call (e.g. the designs of case 4's per-seed models).
 
 Controllers (the paper's cases):
 
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any
 
 import control
@@ -127,6 +130,9 @@ class _Policy:
     """Shared batching, state handling and action scaling of the policies."""
 
     state_size = 0
+    batch_size: int | None = None
+    """Rows ``predict`` takes: None, any number; an int for a policy whose rows are different
+    controllers (one per design)."""
 
     def __init__(self, dt: float, voltage_limit: float) -> None:
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
@@ -150,7 +156,7 @@ class _Policy:
         Parameters
         ----------
         observation : numpy.ndarray, shape (8,) or (N, 8)
-            The env's observation(s).
+            The env's observation(s); N = ``batch_size`` for a policy with a design per row.
         state : numpy.ndarray, shape (N, state_size), optional
             Memory returned by the previous call; None starts every row afresh.
         episode_start : numpy.ndarray of bool, shape (N,), optional
@@ -171,8 +177,12 @@ class _Policy:
             The new memory (None for memoryless policies).
         """
         batch, single = decode_observation(observation)
-        memory = self._memory(batch, state, episode_start)
         n = batch.shape[0]
+        if self.batch_size is not None and n != self.batch_size:
+            raise ValueError(
+                f"observation: expected {self.batch_size} rows (one per design of this policy), got {n}"
+            )
+        memory = self._memory(batch, state, episode_start)
         if known_input is None:
             added = np.zeros(n)
         else:
@@ -214,7 +224,12 @@ class _Policy:
     def _initial_memory(self, batch: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
+    def _volts(
+        self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Commanded volts of ``batch``; ``rows``: the policy's rows they are (None: all, in
+        order), which matters only with a design per row."""
         raise NotImplementedError
 
 
@@ -249,7 +264,10 @@ class PDPolicy(_Policy):
         design = design_eid_lqr(params)
         return cls(design.K, plant.dt, plant.voltage_limit)
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
+    def _volts(
+        self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> np.ndarray:
         volts = np.empty(batch.shape[0])
         pd_step(batch, self.gains, known_input, volts)
         return volts
@@ -263,27 +281,67 @@ class LQRPolicy(_Policy):
 
     Parameters
     ----------
-    design : EIDLQRDesign
-        Model, K, L and tau.
+    design : EIDLQRDesign or sequence of EIDLQRDesign
+        Model, K, L and tau. A sequence of M designs makes M controllers in one policy: ``predict``
+        then takes M rows, row i controlled with ``design[i]`` (``batch_size`` is M), in one
+        compiled loop instead of M calls.
     dt, voltage_limit : control period [s] and voltage limit [V] of the env.
+
+    Attributes
+    ----------
+    designs : tuple of EIDLQRDesign
+        The design, or the designs of the rows.
+    design : EIDLQRDesign
+        The design of a policy built from one (an AttributeError with a design per row).
+    batch_size : int or None
+        M with a design per row, None (any number of rows) with one design.
     """
 
     state_size = 5
     compensate = False
 
-    def __init__(self, design: EIDLQRDesign, dt: float, voltage_limit: float) -> None:
+    def __init__(
+        self, design: EIDLQRDesign | Sequence[EIDLQRDesign], dt: float, voltage_limit: float
+    ) -> None:
         super().__init__(dt, voltage_limit)
-        if not isinstance(design, EIDLQRDesign):
-            raise ValueError(f"design: expected an EIDLQRDesign, got {design!r}")
-        self.design = design
+        several = isinstance(design, (list, tuple))
+        designs = tuple(design) if several else (design,)
+        if not designs or not all(isinstance(item, EIDLQRDesign) for item in designs):
+            raise ValueError(
+                f"design: expected an EIDLQRDesign or a non-empty sequence of them, got {design!r}"
+            )
+        self.designs = designs
+        self.batch_size = len(designs) if several else None
+        self._design_of_row = np.arange(len(designs)) if several else np.empty(0, dtype=np.int64)
+        discretized = [self._discretized(item) for item in designs]
+        self._gain = np.stack([item.K for item in designs]).astype(np.float64)
+        self._phi, self._gamma_u, self._gamma_y, self._feedforward, self._innovation_gain = (
+            np.ascontiguousarray(np.stack([matrices[k] for matrices in discretized]))
+            for k in range(5)
+        )
+        self._filter_pole = np.array([math.exp(-self.dt / item.tau) for item in designs])
+
+    @property
+    def design(self) -> EIDLQRDesign:
+        """The design of a policy built from one design."""
+        if self.batch_size is not None:
+            raise AttributeError(
+                f"design: this policy has a design per row ({self.batch_size}); see designs"
+            )
+        return self.designs[0]
+
+    def _discretized(self, design: EIDLQRDesign) -> tuple[np.ndarray, ...]:
+        """phi, gamma_u, gamma_y of the observer held over a period; u_d gains; B+ L."""
         observer = control.ss(design.A - design.L @ design.C, np.hstack([design.B, design.L]), np.eye(4), 0)
         discrete = control.c2d(observer, self.dt, method="zoh")
-        self._phi = np.ascontiguousarray(discrete.A, dtype=np.float64)
-        self._gamma_u = np.ascontiguousarray(np.asarray(discrete.B)[:, 0], dtype=np.float64)
-        self._gamma_y = np.ascontiguousarray(np.asarray(discrete.B)[:, 1:], dtype=np.float64)
-        self._feedforward = desired_input_gains(design.A, design.B)
-        self._innovation_gain = (design.B_plus @ design.L).reshape(2)
-        self._filter_pole = math.exp(-self.dt / design.tau)
+        inputs = np.asarray(discrete.B, dtype=np.float64)
+        return (
+            np.asarray(discrete.A, dtype=np.float64),
+            inputs[:, 0],
+            inputs[:, 1:],
+            desired_input_gains(design.A, design.B),
+            (design.B_plus @ design.L).reshape(2),
+        )
 
     @classmethod
     def from_env(
@@ -305,13 +363,17 @@ class LQRPolicy(_Policy):
         """Observer started at the encoder angles and filtered rates, filter at 0."""
         return np.concatenate([_measured_state(batch), np.zeros((batch.shape[0], 1))], axis=1)
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
+    def _volts(
+        self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> np.ndarray:
         assert memory is not None
         volts = np.empty(batch.shape[0])
         observer_controller_step(
-            batch, memory, self.design.K, self._phi, self._gamma_u, self._gamma_y,
-            self._feedforward, self._innovation_gain, self._filter_pole, self.voltage_limit,
-            self.compensate, known_input, volts,
+            batch, memory, self._gain, self._phi, self._gamma_u, self._gamma_y,
+            self._feedforward, self._innovation_gain, self._filter_pole,
+            self._design_of_row if rows is None or self.batch_size is None else rows,
+            self.voltage_limit, self.compensate, known_input, volts,
         )
         return volts
 
@@ -503,6 +565,7 @@ class EnergySwingUpPolicy(_Policy):
         self.linearize_arm = bool(linearize_arm)
         self.compensate_arm_effects = bool(compensate_arm_effects)
         self.state_size = 1 + catch_policy.state_size + _SWING_UP_MEMORY
+        self.batch_size = catch_policy.batch_size
         self._catch_columns = slice(1, 1 + catch_policy.state_size)
         p = params
         compensated = 1.0 if self.compensate_arm_effects else 0.0
@@ -563,12 +626,15 @@ class EnergySwingUpPolicy(_Policy):
         memory[:, -2] = batch[:, _OBS["beta"]]
         return memory
 
-    def _volts(self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray) -> np.ndarray:
+    def _volts(
+        self, batch: np.ndarray, memory: np.ndarray | None, known_input: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> np.ndarray:
         assert memory is not None
         latch = memory[:, 0]
         if np.count_nonzero(latch) == latch.size:  # every row caught (the latch is 0 or 1): the catch policy alone
             catch_memory = memory[:, self._catch_columns] if self.catch_policy.state_size else None
-            return self.catch_policy._volts(batch, catch_memory, known_input)
+            return self.catch_policy._volts(batch, catch_memory, known_input, rows)
         n = batch.shape[0]
         volts = np.zeros(n)
         newly_caught = np.empty(n, dtype=np.bool_)
@@ -582,7 +648,10 @@ class EnergySwingUpPolicy(_Policy):
         if caught_count:
             caught = memory[:, 0] == 1.0
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
-            volts[caught] = self.catch_policy._volts(batch[caught], catch_memory, known_input[caught])
+            caught_rows = np.flatnonzero(caught) if rows is None else rows[caught]
+            volts[caught] = self.catch_policy._volts(
+                batch[caught], catch_memory, known_input[caught], caught_rows
+            )
             if catch_memory is not None:
                 memory[caught, self._catch_columns] = catch_memory
         return volts

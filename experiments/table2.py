@@ -79,10 +79,10 @@ Results in ``--out``, each written atomically (temporary file, then ``os.replace
   d_f, swing-up memory (3)]``, so d_f is column 5 (the value after the step's update, used at
   the next step).
 
-Speed: the roll-outs are three jobs, each one native vector env stepping all its episodes at
+Speed: the roll-outs are four jobs, each one native vector env stepping all its episodes at
 once (every sub-env reset with its own seed, so the seeds need not be consecutive): cases 1-3
-(one batched policy per case), case 4 (one policy per seed, since the designs differ) and case 4u;
-``--workers 2`` (default) runs them in two processes.
+(one batched policy per case), case 4 (one policy with a design per seed), cases 2d and 3d
+(where the plant is damped) and case 4u; ``--workers 2`` (default) runs them in two processes.
 """
 
 from __future__ import annotations
@@ -456,22 +456,18 @@ def case_controllers(
         return [Controller(EnergySwingUpPolicy.from_env(env, catch=catch), block, eid_column)]
     if key != "4":
         raise ValueError(f"key: expected a case of {list(CASE_NAMES)}, got {key!r}")
-    controllers = []
-    for i, (seed, model) in enumerate(zip(job.seeds, job.case4_models, strict=True)):
+    designs = []
+    for seed, model in zip(job.seeds, job.case4_models, strict=True):
         try:
-            catch = EIDLQRPolicy.from_env(env, params=model)
+            designs.append(design_eid_lqr(model))
         except ValueError as error:
-            catch = EIDLQRPolicy.from_env(env, params=model, check_theorems=False)
+            designs.append(design_eid_lqr(model, check_theorems=False))
             notes.append(
                 f"Case 4, seed {seed}: the design model fails the theorem checks ({error}); used anyway."
             )
-        row = start + i
-        controllers.append(
-            Controller(
-                EnergySwingUpPolicy.from_env(env, catch=catch), slice(row, row + 1), EID_COLUMN
-            )
-        )
-    return controllers
+    voltage_limit = getattr(env, "unwrapped", env).config.params.voltage_limit
+    catch = EIDLQRPolicy(designs, env.dt, voltage_limit)  # row i: seed i's design
+    return [Controller(EnergySwingUpPolicy.from_env(env, catch=catch), block, EID_COLUMN)]
 
 
 def run_job(job: Job) -> JobResult:
@@ -538,13 +534,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         for seed in seeds
     )
 
-    # --- roll-outs: four jobs (case 4, one policy per seed / cases 1-3 / 2d, 3d / case 4u), in
+    # --- roll-outs: four jobs (cases 1-3 / case 4, a design per seed / 2d, 3d / case 4u), in
     # parallel, the longest first; each writes its cases' figures
     after = args.after_catch
     figures = str(out)
     jobs = [
-        Job(("4",), scenario, seeds, steps, start_state, after, case4_models, figures=figures),
         Job(("1", "2", "3"), scenario, seeds, steps, start_state, after, figures=figures),
+        Job(("4",), scenario, seeds, steps, start_state, after, case4_models, figures=figures),
         *([Job(DAMPED_DESIGN_CASES, scenario, seeds, steps, start_state, after, figures=figures)] if damped else []),
         Job(("4u",), uncertain, seeds, steps, start_state, after, figures=figures),
     ]

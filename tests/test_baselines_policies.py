@@ -26,7 +26,7 @@ from baselines.policies import (
 )
 from baselines.design import design_eid_lqr, mismatched_loop_matrix
 from rip_gym.dynamics import amplifier_output, plant_jacobian, state_derivative
-from rip_gym.params import QubeServo2Params
+from rip_gym.params import UNCERTAIN_PARAM_NAMES, QubeServo2Params, randomize_params
 
 TRACK_ID = "rip_gym/RIPTrack-v1"
 SWING_UP_ID = "rip_gym/RIPSwingUp-v1"
@@ -871,6 +871,71 @@ def test_swing_up_margin_raises_the_pump_target(policies: dict[str, Any]) -> Non
     full_pump = p.motor_resistance * (p.arm_inertia + p.pendulum_mass * p.arm_length**2) * (
         limit / p.arm_length) / p.motor_constant
     assert volts == pytest.approx(full_pump, rel=1e-5)
+
+
+# --- a design per row ---------------------------------------------------------------------------
+
+
+def _drawn_designs(n: int) -> list[Any]:
+    """Designs on n models drawn within +-20 % of the nominal QUBE-Servo 2 (as case 4's)."""
+    nominal = QubeServo2Params()
+    ranges = {name: 0.2 for name in UNCERTAIN_PARAM_NAMES}
+    return [
+        design_eid_lqr(randomize_params(nominal, np.random.default_rng(seed), ranges), check_theorems=False)
+        for seed in range(n)
+    ]
+
+
+@pytest.mark.parametrize("policy_class", [LQRPolicy, EIDLQRPolicy])
+def test_a_design_per_row_equals_a_policy_per_row_step_for_step(policy_class: type[LQRPolicy]) -> None:
+    """The swing-up with a catch policy of 4 designs on 4 sub-envs acts, step for step, as 4
+    swing-ups each with one of them, through catches that come at different steps."""
+    designs = _drawn_designs(4)
+    assert len({tuple(design.K) for design in designs}) == 4
+    env = gym.make_vec(SWING_UP_ID, num_envs=4, vectorization_mode="vector_entry_point")
+    limit = env.unwrapped.config.params.voltage_limit
+    stacked = EnergySwingUpPolicy.from_env(env, catch=policy_class(designs, env.dt, limit))
+    singles = [EnergySwingUpPolicy.from_env(env, catch=policy_class(design, env.dt, limit)) for design in designs]
+    assert stacked.batch_size == 4 and all(single.batch_size is None for single in singles)
+    observations, _ = env.reset(seed=[3, 1, 4, 1])
+    state, states = None, [None] * 4
+    caught_at = np.full(4, -1)
+    for step in range(6000):
+        actions, state = stacked.predict(observations, state)
+        for i, single in enumerate(singles):
+            action, states[i] = single.predict(observations[i : i + 1], states[i])
+            np.testing.assert_array_equal(actions[i], action[0])
+            np.testing.assert_array_equal(state[i], states[i][0])
+        caught_at[(caught_at < 0) & (state[:, 0] == 1.0)] = step
+        if np.all(caught_at >= 0) and step > caught_at.max() + 500:
+            break
+        observations, *_ = env.step(actions)
+    env.close()
+    assert np.all(caught_at >= 0) and len(set(caught_at.tolist())) > 1, caught_at
+
+
+def test_a_design_per_row_takes_its_rows_and_says_so() -> None:
+    designs = _drawn_designs(3)
+    policy = EIDLQRPolicy(designs, 0.001, 10.0)
+    assert policy.designs == tuple(designs) and policy.batch_size == 3
+    with pytest.raises(AttributeError, match="design per row"):
+        _ = policy.design
+    with pytest.raises(ValueError, match=r"observation: expected 3 rows \(one per design"):
+        policy.predict(_observations(2))
+    with pytest.raises(ValueError, match=r"observation: expected 3 rows"):
+        policy.predict(_observations(1)[0])
+    swing_up = EnergySwingUpPolicy(policy, QubeServo2Params())
+    with pytest.raises(ValueError, match=r"observation: expected 3 rows"):
+        swing_up.predict(_observations(4))
+    for bad in ([], (), [designs[0], "K"]):
+        with pytest.raises(ValueError, match="design: expected an EIDLQRDesign or a non-empty sequence"):
+            EIDLQRPolicy(bad, 0.001, 10.0)
+    # a sequence of one design is one row, also as a single observation
+    one = EIDLQRPolicy(designs[:1], 0.001, 10.0)
+    plain = EIDLQRPolicy(designs[0], 0.001, 10.0)
+    assert one.batch_size == 1 and plain.batch_size is None and plain.design is designs[0]
+    observation = _observations(1, seed=4)[0]
+    np.testing.assert_array_equal(one.predict(observation)[0], plain.predict(observation)[0])
 
 
 # --- the compiled checks and scaling around predict ---------------------------------------------
