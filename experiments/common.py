@@ -187,14 +187,35 @@ def _one_torch_thread() -> Iterator[None]:
             torch.set_num_threads(threads)
 
 
+def _start_method() -> str:
+    """How :func:`map_jobs` starts its pool's processes.
+
+    ``"fork"`` on Linux when this process runs no thread but this one that a fork could copy in
+    the middle of holding a lock: no other Python thread, torch not imported (its thread pools),
+    numba's thread pool not launched (parallel kernels, which rip-gym has none of). Forked
+    processes start with this one's imports and compiled kernels, and end without an
+    interpreter's teardown (``experiments.table2``: about 2 s of imports and 0.6 s of teardown a
+    process). ``"spawn"`` (fresh processes) otherwise.
+    """
+    import threading
+
+    numba_pool = sys.modules.get("numba.np.ufunc.parallel")
+    alone = (
+        threading.active_count() == 1
+        and "torch" not in sys.modules
+        and not (numba_pool is not None and getattr(numba_pool, "_is_initialized", True))
+    )
+    return "fork" if alone and sys.platform.startswith("linux") else "spawn"
+
+
 def map_jobs(
     function: Callable[[Any], Any], jobs: Sequence[Any], workers: int, address: str | None = None
 ) -> list[Any]:
     """``[function(job) for job in jobs]``, in up to ``workers`` processes, or on a Ray cluster.
 
-    With ``workers > 1`` and several jobs, the jobs run in a pool of fresh ("spawn") processes, so
-    that no numba thread pool is forked; ``function`` and the jobs must be picklable (a
-    module-level function and plain data). With ``address`` (``"auto"`` or ``host:port`` of a
+    With ``workers > 1`` and several jobs, the jobs run in a pool of processes, started as
+    :func:`_start_method` says; ``function`` and the jobs must be picklable (a module-level
+    function and plain data). With ``address`` (``"auto"`` or ``host:port`` of a
     running cluster, ``pip install "rip-gym[cluster]"``) they run as Ray tasks instead, each
     retried if its worker dies. Results keep the order of ``jobs`` and do not depend on where the
     jobs ran (each is a pure function of its job). In a pool every process, this one included,
@@ -236,7 +257,7 @@ def map_jobs(
             running[0] -= 1
             condition.notify_all()
 
-    context = multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context(_start_method())
     with (
         _one_torch_thread(),
         ProcessPoolExecutor(max_workers=min(workers, len(jobs)) - 1, mp_context=context) as pool,

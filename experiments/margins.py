@@ -112,7 +112,7 @@ Outputs in ``--out`` (atomic writes):
 
 Speed: one evaluation is one native vector env with one sub-env per seed (two per seed for
 ``model_error``), about 1 s for the default 5 seeds x 20 s; every (effect, controller) bisection
-is an independent job, run by ``--workers`` (default 2) spawned processes.
+is an independent job, run by ``--workers`` (default 2) processes.
 """
 
 from __future__ import annotations

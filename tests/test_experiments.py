@@ -592,6 +592,53 @@ def test_map_jobs_in_processes_keeps_the_order() -> None:
         common.map_jobs(math.sqrt, [4.0, -1.0, 9.0, -4.0], workers=2)
 
 
+_START_METHOD_PROBE = """
+import json, os, sys, threading
+sys.path.insert(0, sys.argv[1])
+import probe
+from experiments import common
+
+import xml.dom.minidom  # a module the job's own module does not import
+stop = threading.Event()
+if sys.argv[2] == "thread":
+    threading.Thread(target=stop.wait, daemon=True).start()
+method = common._start_method()
+results = common.map_jobs(probe.has_module, ["xml.dom.minidom"] * 2, workers=2)
+stop.set()
+print(json.dumps({"method": method, "parent": os.getpid(), "results": results}))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forks only on Linux")
+@pytest.mark.parametrize("other_thread", [False, True])
+def test_map_jobs_forks_a_process_that_runs_no_other_thread_and_spawns_otherwise(
+    tmp_path: Path, other_thread: bool
+) -> None:
+    """A forked worker has the modules this process imported; a spawned one starts afresh, as it
+    must when another thread runs here (a fork would copy it half-way)."""
+    (tmp_path / "probe.py").write_text(
+        "import os, sys\n\ndef has_module(name):\n    return os.getpid(), name in sys.modules\n"
+    )
+    mode = "thread" if other_thread else "alone"
+    run = subprocess.run(
+        [sys.executable, "-c", _START_METHOD_PROBE, str(tmp_path), mode],
+        capture_output=True, text=True, check=True, timeout=120,
+    )
+    record = json.loads(run.stdout.splitlines()[-1])
+    assert record["method"] == ("spawn" if other_thread else "fork")
+    (worker, inherited), (here, present) = record["results"]  # the pool takes the first job
+    assert worker != record["parent"] and here == record["parent"] and present
+    assert inherited is not other_thread
+
+
+def test_map_jobs_spawns_once_torch_is_imported(monkeypatch: pytest.MonkeyPatch) -> None:
+    """torch's thread pools are native threads that a fork would copy half-way."""
+    import types
+
+    monkeypatch.setitem(sys.modules, "torch", types.ModuleType("torch"))
+    assert common._start_method() == "spawn"
+
+
 def _torch_threads(_: int) -> tuple[int, int]:
     """(process id, torch's thread count) in the process that runs this job."""
     import torch
