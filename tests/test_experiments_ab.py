@@ -53,12 +53,14 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys) -> None:  # 
     ("table2-ab", "878a56b", "{:.1f}-{:.1f} s", True),
     ("table2-since-c1ccce5-ab", "c1ccce5", "{:.1f}-{:.1f} s", True),
     ("map-jobs-table2-ab", "15dbee9", "{:.1f}-{:.1f} s", False),
+    ("design-per-row-table2-ab", "c689c85", "{:.1f}-{:.1f} s", True),
+    ("fork-pool-table2-ab", "a090f93", "{:.1f}-{:.1f} s", True),
 ])
 def test_the_readme_and_the_history_quote_the_records(name: str, baseline: str, times: str, in_readme: bool) -> None:
     """The A/B records of the experiments' wall time found the same results in both trees; the
     README's AMD paragraph quotes the command, median ratio with its range and this tree's times of
-    those it cites, and docs/speed-history.md the command and figures of each (the nineteenth and
-    twenty-fourth rounds)."""
+    those it cites, and docs/speed-history.md the command and figures of each (the nineteenth,
+    twenty-fourth and twenty-fifth rounds)."""
     record = json.loads((REPOSITORY / "docs" / f"{name}.json").read_text())
     assert record["same_results"] and record["baseline"] == baseline
     ratios = [after / before for before, after in zip(record["baseline_s"], record["tree_s"])]
