@@ -329,6 +329,35 @@ def test_table2_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "| case |" in capsys.readouterr().out
 
 
+def test_table2_case4_designs_a_model_that_fails_the_theorem_checks_without_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Case 4 is one policy with seed i's design in row i; a model whose design fails the
+    theorem checks is designed without them, and a note names its seed."""
+    nominal = rip_gym.QubeServo2Params()
+    models = tuple(
+        rip_gym.randomize_params(nominal, np.random.default_rng(seed), table2.CASE4_RANGES) for seed in (0, 1)
+    )
+    real = table2.design_eid_lqr
+
+    def design(model: Any, check_theorems: bool = True, **options: Any) -> Any:
+        if check_theorems and model is models[1]:
+            raise ValueError("Theorem 1 fails")
+        return real(model, check_theorems=check_theorems, **options)
+
+    monkeypatch.setattr(table2, "design_eid_lqr", design)
+    job = table2.Job(("4",), rip_gym.get_scenario("nominal"), (7, 8), 10, case4_models=models)
+    env = table2.make_env(4, job.scenario, job.steps)
+    notes: list[str] = []
+    [controller] = table2.case_controllers("4", env, job, 2, notes)
+    env.close()
+    assert notes == ["Case 4, seed 8: the design model fails the theorem checks (Theorem 1 fails); used anyway."]
+    catch = controller.policy.catch_policy
+    assert controller.rows == slice(2, 4) and catch.batch_size == 2
+    np.testing.assert_array_equal(catch.designs[0].K, real(models[0]).K)
+    np.testing.assert_array_equal(catch.designs[1].K, real(models[1], check_theorems=False).K)
+
+
 def test_table2_tracking_phase(tmp_path: Path) -> None:
     """From near upright (the --start-state testing aid) every episode is caught at t = 0."""
     results = table2.main(
