@@ -55,6 +55,7 @@ def test_bad_arguments_are_refused_before_anything_runs(ab, capsys) -> None:  # 
     ("map-jobs-table2-ab", "15dbee9", "{:.1f}-{:.1f} s", False),
     ("design-per-row-table2-ab", "c689c85", "{:.1f}-{:.1f} s", True),
     ("fork-pool-table2-ab", "a090f93", "{:.1f}-{:.1f} s", True),
+    ("fork-pool-compare-ab", "a090f93", "{:.0f}-{:.0f} s", False),
 ])
 def test_the_readme_and_the_history_quote_the_records(name: str, baseline: str, times: str, in_readme: bool) -> None:
     """The A/B records of the experiments' wall time found the same results in both trees; the
