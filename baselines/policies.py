@@ -33,8 +33,8 @@ the amplifier's voltage limit the controller knows of.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import control
@@ -648,7 +648,9 @@ class EnergySwingUpPolicy(_Policy):
         if caught_count:
             caught = memory[:, 0] == 1.0
             catch_memory = memory[caught, self._catch_columns] if self.catch_policy.state_size else None
-            caught_rows = np.flatnonzero(caught) if rows is None else rows[caught]
+            caught_rows = None  # the rows' indices matter only to a catch policy with a design per row
+            if self.catch_policy.batch_size is not None:
+                caught_rows = np.flatnonzero(caught) if rows is None else rows[caught]
             volts[caught] = self.catch_policy._volts(
                 batch[caught], catch_memory, known_input[caught], caught_rows
             )
