@@ -290,8 +290,11 @@ def _advance(
 
     Batch-first on purpose: a chunk of episodes at a time, each loop over the chunk reads and
     writes contiguous per-episode columns and calls only scalar helpers, so that the compiler
-    runs it on SIMD lanes (see ``rip_gym.dynamics._sincos``). The columns are fresh arrays, which
-    the compiler knows do not overlap. A batch of a few episodes (the single env) goes one episode
+    runs it on SIMD lanes (see ``rip_gym.dynamics._sincos``). The columns are the rows of one
+    scratch array of ``_CHUNK`` columns, whose length the compiler knows: a loop then addresses
+    every column from one pointer at fixed offsets, where a fresh array per column took a register
+    each, and the loops with many columns reloaded their pointers from the stack on every
+    iteration. A batch of a few episodes (the single env) goes one episode
     at a time instead, in scalars, with the same helpers in the same order (so the same results bit
     for bit, tests): for it the chunk loops' fixed cost (views, vector-loop set-up, about 0.5 us a
     call) is several times the arithmetic. The scalar loop indexes the arrays itself: written as
@@ -344,10 +347,9 @@ def _advance(
             applied[APPLIED_PHYSICS_ERROR, i] = 0.0 if finite else 1.0
             episode[i, EPISODE_STEPS] += 1.0
         return
-    size = min(n, _CHUNK)
-    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size))
+    scratch = np.empty((12, _CHUNK))
+    columns = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7],
+               scratch[8], scratch[9], scratch[10], scratch[11])
     for first in range(0, n, _CHUNK):
         _advance_chunk(states, estimator, episode, commands, noise, disturbances, coefficients, cfg,
                        applied, first, min(_CHUNK, n - first), columns)
@@ -679,11 +681,10 @@ def _finish_episodes(
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
-    size = min(n, _CHUNK)
-    columns = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size),
-               np.empty(size), np.empty(size), np.empty(size), np.empty(size))
+    scratch = np.empty((19, _CHUNK))
+    columns = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7],
+               scratch[8], scratch[9], scratch[10], scratch[11], scratch[12], scratch[13], scratch[14],
+               scratch[15], scratch[16], scratch[17], scratch[18])
     for first in range(0, n, _CHUNK):
         m = min(_CHUNK, n - first)
         _finish_chunk(indices, states, estimator, episode, commands, cfg, applied, observations, out, first,
