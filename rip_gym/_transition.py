@@ -68,6 +68,9 @@ TABLE_SIZE = 15
 
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
+# Length of a row of the chunk loops' scratch arrays: a chunk and 64 bytes, so that the rows start in
+# different sets of the L1 cache (rows 4 kB apart share one set, and the outputs took longer so).
+_SCRATCH_ROW = _CHUNK + 8
 _FEW = 8  # batches up to this size go one episode at a time (the chunk loops would cost more)
 
 
@@ -291,7 +294,7 @@ def _advance(
     Batch-first on purpose: a chunk of episodes at a time, each loop over the chunk reads and
     writes contiguous per-episode columns and calls only scalar helpers, so that the compiler
     runs it on SIMD lanes (see ``rip_gym.dynamics._sincos``). The columns are the rows of one
-    scratch array of ``_CHUNK`` columns, whose length the compiler knows: a loop then addresses
+    scratch array whose row length (``_SCRATCH_ROW``) the compiler knows: a loop then addresses
     every column from one pointer at fixed offsets, where a fresh array per column took a register
     each, and the loops with many columns reloaded their pointers from the stack on every
     iteration. A batch of a few episodes (the single env) goes one episode
@@ -347,7 +350,7 @@ def _advance(
             applied[APPLIED_PHYSICS_ERROR, i] = 0.0 if finite else 1.0
             episode[i, EPISODE_STEPS] += 1.0
         return
-    scratch = np.empty((12, _CHUNK))
+    scratch = np.empty((12, _SCRATCH_ROW))
     columns = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7],
                scratch[8], scratch[9], scratch[10], scratch[11])
     for first in range(0, n, _CHUNK):
@@ -681,7 +684,7 @@ def _finish_episodes(
             )
             _write_end(ends, k, steps, t0, failed, reward, terminated)
         return
-    scratch = np.empty((19, _CHUNK))
+    scratch = np.empty((19, _SCRATCH_ROW))
     columns = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7],
                scratch[8], scratch[9], scratch[10], scratch[11], scratch[12], scratch[13], scratch[14],
                scratch[15], scratch[16], scratch[17], scratch[18])
