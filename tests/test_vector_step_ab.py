@@ -51,3 +51,18 @@ def test_the_readme_quotes_the_scheduler_records() -> None:
     record = json.loads((REPOSITORY / "docs" / "scheduler-ab-8192.json").read_text())
     assert f"(docs/scheduler-ab-8192.json), git {record['git']})" in readme
     assert f"(LLVM's CPU {record['machine']['llvm_cpu']}, AVX2)" in readme
+
+
+def test_the_readme_quotes_the_scratch_rows_records() -> None:
+    """The README's paragraph on the scratch columns quotes the A/B records against 1734d9a and the
+    A/A run beside them: each record's median ratio and range; every record found the steps
+    bit-equal."""
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
+    for name in ("ab-8192", "ab-1024", "aa-8192"):
+        record = json.loads((REPOSITORY / "docs" / f"scratch-rows-{name}.json").read_text())
+        ratios = [after / before for before, after in zip(record["baseline_ns"], record["tree_ns"])]
+        assert record["same_steps"] and f"--json docs/scratch-rows-{name}.json" in record["command"]
+        # the A/A's baseline is the scratch rows' own revision (its tree: the same library code)
+        assert record["baseline"] == ("1734d9a" if name.startswith("ab") else "34857e7")
+        figures = f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x)"
+        assert figures in readme and f"(docs/scratch-rows-{name}.json)" in readme, (name, figures)
