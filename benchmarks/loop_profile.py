@@ -172,8 +172,12 @@ def profile(num_envs: int, seconds: float, frequency: int) -> dict[str, Any]:
                     raise RuntimeError(f"the profiled process ended with status {process.returncode} before it was ready")
                 time.sleep(0.2)
             data = folder / "perf.data"
-            subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(frequency), "-p", str(process.pid),
-                            "-o", str(data), "--", "sleep", str(seconds)], check=True, capture_output=True)
+            recorded = subprocess.run(
+                ["perf", "record", "-q", "-e", "cpu-clock", "-F", str(frequency), "-p", str(process.pid), "-o",
+                 str(data), "--", "sleep", str(seconds)], capture_output=True, text=True,
+            )
+            if recorded.returncode != 0:  # e.g. kernel.perf_event_paranoid above 2
+                raise RuntimeError(f"perf record failed ({recorded.returncode}): {recorded.stderr.strip()}")
         finally:
             process.kill()
             process.wait()
