@@ -9,17 +9,19 @@ function's share of the samples, and for the physics (``_advance``) and the outp
 (``_finish_all``) the share of each innermost loop with at least 1 % of the function's samples:
 its range (bytes from the function's start), its instructions, how many of them address the stack
 (``%rsp``: values or pointers spilled because the loop has more live values than registers) and
-the share of samples that land on those. A loop is the range from a backward jump's target to the jump, found in
-``objdump``'s disassembly; a loop's samples are those whose instruction pointer falls in its range
-(a sampled instruction pointer can be a few instructions past the one that waited). Needs ``perf``
-(Debian's ``linux-perf``), ``objdump`` and ``nm`` (``binutils``), and ``kernel.perf_event_paranoid``
-at most 2. With ``--json PATH`` it also writes the record, atomically.
+the share of samples that land on those. A loop is the range from a backward jump's target to the
+jump, found in ``objdump``'s disassembly; a loop's samples are those whose instruction pointer falls
+in its range (a sampled instruction pointer can be a few instructions past the one that waited).
+Needs ``perf`` (Debian's ``linux-perf``), ``objdump`` and ``nm`` (``binutils``), and
+``kernel.perf_event_paranoid`` at most 2. With ``--json PATH`` it also writes the record,
+atomically.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import ctypes
 import json
 import os
 import re
@@ -119,8 +121,6 @@ def count_samples(perf_script_output: str) -> dict[int, int]:
 def _function_code(dispatcher: Any, name: str, folder: Path) -> list[dict[str, Any]]:
     """The compiled code of every overload of ``dispatcher`` (the function ``name`` itself, not its
     wrappers): address, size and a file with its bytes."""
-    import ctypes
-
     found = []
     for index, result in enumerate(dispatcher.overloads.values()):
         library = result.library
@@ -162,6 +162,7 @@ def profile(num_envs: int, seconds: float, frequency: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
         env = {**os.environ, CHILD_ENV: "1", "NUMBA_CACHE_DIR": str(folder / "cache")}
+        # the child steps longer than perf samples (it is killed after): its compilation comes first
         process = subprocess.Popen(
             [sys.executable, __file__, "--num-envs", str(num_envs), "--seconds", str(seconds + 60.0), "--out",
              str(folder)], env=env,
@@ -169,7 +170,9 @@ def profile(num_envs: int, seconds: float, frequency: int) -> dict[str, Any]:
         try:
             while not (folder / "ready").exists():
                 if process.poll() is not None:
-                    raise RuntimeError(f"the profiled process ended with status {process.returncode} before it was ready")
+                    raise RuntimeError(
+                        f"the profiled process ended with status {process.returncode} before it was ready"
+                    )
                 time.sleep(0.2)
             data = folder / "perf.data"
             recorded = subprocess.run(
@@ -191,12 +194,11 @@ def profile(num_envs: int, seconds: float, frequency: int) -> dict[str, Any]:
         for name, codes in functions.items():
             function_samples, loops = 0, []
             for code in codes:
-                instructions = disassemble(Path(code["code"]).read_bytes(), code["address"])
-                count, found = innermost_loops(instructions, samples) if name in FUNCTIONS else (
-                    sum(samples.get(i.address, 0) for i in instructions), [])
+                count, found = innermost_loops(disassemble(Path(code["code"]).read_bytes(), code["address"]), samples)
                 function_samples += count
-                loops += [replace(loop, start=loop.start - code["address"], end=loop.end - code["address"])
-                          for loop in found]
+                if name in FUNCTIONS:  # the report's loop tables
+                    loops += [replace(loop, start=loop.start - code["address"], end=loop.end - code["address"])
+                              for loop in found]
             record["functions"][name] = {
                 "share": function_samples / total if total else 0.0,
                 "loops": [asdict(loop) for loop in loops],
@@ -221,8 +223,8 @@ def markdown(record: dict[str, Any]) -> str:
         entry = record["functions"][name]
         function_share = entry["share"]
         lines += ["", f"## `{name}`: its innermost loops with at least {MIN_LOOP_SHARE:.0%} of its samples", "",
-                  "| loop (bytes from the function's start) | instructions | of them on the stack | share of the function | "
-                  "share on stack instructions |", "|---|---|---|---|---|"]
+                  "| loop (bytes from the function's start) | instructions | of them on the stack | "
+                  "share of the function | share on stack instructions |", "|---|---|---|---|---|"]
         function_samples = function_share * record["samples"]
         for loop in entry["loops"]:
             share = loop["samples"] / function_samples if function_samples else 0.0
