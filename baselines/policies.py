@@ -359,6 +359,13 @@ class LQRPolicy(_Policy):
         params = params or getattr(env, "unwrapped", env).config.params
         return cls(design_eid_lqr(params, **design_options), plant.dt, plant.voltage_limit)
 
+    @classmethod
+    def from_designs(cls, env: Any, designs: EIDLQRDesign | Sequence[EIDLQRDesign]) -> LQRPolicy:
+        """The controller of a design made already, or of a sequence of them (one per row), at
+        the env's period and voltage limit."""
+        plant = _Plant.of(env)
+        return cls(designs, plant.dt, plant.voltage_limit)
+
     def _initial_memory(self, batch: np.ndarray) -> np.ndarray:
         """Observer started at the encoder angles and filtered rates, filter at 0."""
         return np.concatenate([_measured_state(batch), np.zeros((batch.shape[0], 1))], axis=1)

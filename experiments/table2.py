@@ -465,8 +465,7 @@ def case_controllers(
             notes.append(
                 f"Case 4, seed {seed}: the design model fails the theorem checks ({error}); used anyway."
             )
-    voltage_limit = getattr(env, "unwrapped", env).config.params.voltage_limit
-    catch = EIDLQRPolicy(designs, env.dt, voltage_limit)  # row i: seed i's design
+    catch = EIDLQRPolicy.from_designs(env, designs)  # row i: seed i's design
     return [Controller(EnergySwingUpPolicy.from_env(env, catch=catch), block, EID_COLUMN)]
 
 

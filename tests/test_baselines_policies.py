@@ -938,6 +938,27 @@ def test_a_design_per_row_takes_its_rows_and_says_so() -> None:
     np.testing.assert_array_equal(one.predict(observation)[0], plain.predict(observation)[0])
 
 
+def test_from_designs_takes_the_envs_period_and_voltage_limit() -> None:
+    """``from_designs`` makes the policy of designs made already (one, or one per row) at the env's
+    period and voltage limit, as the constructor given them; anything but a rip_gym env is refused."""
+    designs = _drawn_designs(2)
+    env = gym.make_vec(TRACK_ID, num_envs=2, vectorization_mode="vector_entry_point", decimation=5)
+    try:
+        limit = env.unwrapped.config.params.voltage_limit
+        for given in (designs, designs[0]):
+            policy = EIDLQRPolicy.from_designs(env, given)
+            expected = EIDLQRPolicy(given, env.unwrapped.dt, limit)
+            assert isinstance(policy, EIDLQRPolicy) and policy.dt == pytest.approx(5e-3)
+            assert policy.voltage_limit == limit and policy.batch_size == expected.batch_size
+            observations = _observations(2, seed=7)
+            np.testing.assert_array_equal(policy.predict(observations)[0], expected.predict(observations)[0])
+        assert type(LQRPolicy.from_designs(env, designs)) is LQRPolicy
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="env: expected a rip_gym env"):
+        EIDLQRPolicy.from_designs(object(), designs)
+
+
 # --- the compiled checks and scaling around predict ---------------------------------------------
 
 
