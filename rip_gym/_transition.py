@@ -68,9 +68,24 @@ TABLE_SIZE = 15
 
 OBSERVATION_SIZE = 8
 _CHUNK = 512  # episodes per chunk of the batch-first loops
-# Length of a row of the chunk loops' scratch arrays: a chunk and 64 bytes, so that the rows start in
-# different sets of the L1 cache (rows 4 kB apart share one set, and the outputs took longer so).
-_SCRATCH_ROW = _CHUNK + 8
+
+
+def row_length(n: int) -> int:
+    """The row length (elements) of a float64 table of ``n`` columns whose rows a chunk loop reads
+    side by side (the plant table, the chunk loops' scratch): the least multiple of 8 of at least
+    ``n`` whose eighth is odd.
+
+    Its rows then start a whole number of 64-byte lines apart, an odd number modulo 4 kB, so that
+    up to 64 of them fall in different sets of the L1 cache (64 sets of 64-byte lines on x86-64).
+    Rows a multiple of 4 kB apart, as those of N = 1024 or 8192 columns are, all fall in one set,
+    and the RK4 loop reads 12 of them where a set holds 8 lines.
+    """
+    return n + (8 - n) % 16
+
+
+# Length of a row of the chunk loops' scratch arrays (a chunk and 64 bytes): rows exactly 4 kB apart
+# made the outputs take longer.
+_SCRATCH_ROW = row_length(_CHUNK)
 _FEW = 8  # batches up to this size go one episode at a time (the chunk loops would cost more)
 
 
@@ -373,10 +388,17 @@ def fill_coefficients(params: np.ndarray, indices: np.ndarray, coefficients: np.
         coefficients[TABLE_ENCODER_COUNTS, i] = params[i, _COUNTS]
 
 
-def coefficient_table(params: np.ndarray) -> np.ndarray:
-    """The table (TABLE_SIZE, N) of every row of ``params`` (see :func:`fill_coefficients`)."""
-    coefficients = np.empty((TABLE_SIZE, params.shape[0]))
-    fill_coefficients(params, np.arange(params.shape[0]), coefficients)
+def coefficient_table(params: np.ndarray, columns: int | None = None) -> np.ndarray:
+    """The table (TABLE_SIZE, ``columns``) of every row of ``params`` (see :func:`fill_coefficients`)
+    in its first N columns, and zeros beyond. ``columns`` (N when None) must be at least N; the vector
+    env's table has :func:`row_length` of N columns, for which its physics took about 5 % less time at
+    N = 1024 and 8192 (``benchmarks/table_rows_ab.py``; ``docs/speed-history.md``, twenty-seventh round)."""
+    n = params.shape[0]
+    columns = n if columns is None else columns
+    if columns < n:
+        raise ValueError(f"columns: expected at least the {n} rows of params, got {columns}")
+    coefficients = np.zeros((TABLE_SIZE, columns))
+    fill_coefficients(params, np.arange(n), coefficients)
     return coefficients
 
 
@@ -776,8 +798,8 @@ def step_batch(
     noise : (N, decimation, 2) standard normals for the encoder noise of each physics step.
     disturbances : (N, M, 4) impulses [start s, torque N m, duration s, joint index]; each
         physics step gets the pulse's torque averaged over the step (exact angular impulse).
-    coefficients : (TABLE_SIZE, N) the plant table of each episode (:func:`coefficient_table` of
-        its packed parameters).
+    coefficients : (TABLE_SIZE, M) the plant table of each episode in its first N columns, M >= N
+        (:func:`coefficient_table` of its packed parameters).
     cfg : (CFG_SIZE,) configuration.
     observations : (N, 8) float32, written.
     out : (N, OUT_SIZE) float64, written.
@@ -855,7 +877,7 @@ def restart_batch(
 def prepare_commands(actions: np.ndarray, voltage_limits: np.ndarray, commands: np.ndarray) -> bool:
     """Commands (2, N) of a batch of normalized actions ``(N, 1)``: row ``COMMAND_ACTION`` the action
     clipped to [-1, 1], row ``COMMAND_VOLTAGE`` that times the episode's voltage limit [V] (``voltage_limits``
-    (N,), the row ``TABLE_VOLTAGE_LIMIT`` of :func:`coefficient_table`). False (and ``commands``
+    (N,) or longer: the row ``TABLE_VOLTAGE_LIMIT`` of :func:`coefficient_table`). False (and ``commands``
     unspecified) if an action is not finite."""
     finite = True
     for i in range(actions.shape[0]):

@@ -103,7 +103,7 @@ class RotaryPendulumVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._estimator = np.zeros((n, 4))
         self._episode = np.zeros((n, 2))
         self._param_array = np.repeat(params_to_array([self.config.params]), n, axis=0)
-        self._coefficients = tr.coefficient_table(self._param_array)
+        self._coefficients = tr.coefficient_table(self._param_array, tr.row_length(n))  # rows in distinct L1 sets
         self._commands = np.empty((2, n))
         self._disturbances = np.zeros((n, len(self.config.scenario.disturbances), 4))
         self._pending_volts = np.zeros((n, self._delay))

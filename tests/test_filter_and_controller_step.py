@@ -143,3 +143,41 @@ def test_transition_table_holds_each_plants_coefficients_and_amplifier_and_encod
         assert table[tr.TABLE_DEADBAND, i] == plant.motor_deadband
         assert table[tr.TABLE_ENCODER_COUNTS, i] == plant.encoder_counts
     assert table[:, 0].tolist() != table[:, 1].tolist()
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 8, 9, 15, 16, 17, 504, 512, 520, 1000, 1024, 4096, 8192, 12345])
+def test_row_length_is_the_least_multiple_of_8_from_n_whose_eighth_is_odd(n: int) -> None:
+    length = tr.row_length(n)
+    assert length >= n and length % 8 == 0 and (length // 8) % 2 == 1
+    assert all(not (m % 8 == 0 and (m // 8) % 2 == 1) for m in range(n, length))
+
+
+@pytest.mark.parametrize("n", [1, 100, 504, 1024, 8192])
+def test_rows_of_row_length_fall_in_distinct_l1_sets(n: int) -> None:
+    """64 rows of float64 of ``row_length(n)`` elements start in 64 distinct sets of a 64-set L1 cache
+    of 64-byte lines (the set: the address's bits 6-11), as the rows of n = 1024 or 8192 do not."""
+    sets = {(row * tr.row_length(n) * 8 // 64) % 64 for row in range(64)}
+    assert len(sets) == 64
+    if n % 512 == 0:
+        assert {(row * n * 8 // 64) % 64 for row in range(64)} == {0}
+
+
+def test_a_wider_coefficient_table_holds_the_same_columns_then_zeros() -> None:
+    plants = [rip_gym.QubeServo2Params(), rip_gym.QubeServo2Params().replace(voltage_limit=5.0)]
+    params = params_to_array(plants)
+    table = tr.coefficient_table(params, tr.row_length(2))
+    assert table.shape == (tr.TABLE_SIZE, 8) and table.flags.c_contiguous
+    assert np.array_equal(table[:, :2], tr.coefficient_table(params))
+    assert not table[:, 2:].any()
+    with pytest.raises(ValueError, match="columns: expected at least the 2 rows of params, got 1"):
+        tr.coefficient_table(params, 1)
+
+
+def test_the_vector_env_keeps_its_plant_table_in_rows_of_row_length() -> None:
+    from rip_gym.vector import RIPTrackVectorEnv
+
+    env = RIPTrackVectorEnv(num_envs=24, scenario="nominal")
+    env.reset(seed=0)
+    assert env._coefficients.shape == (tr.TABLE_SIZE, tr.row_length(24))
+    assert np.array_equal(env._coefficients[:, :24], tr.coefficient_table(env._param_array))
+    env.close()
