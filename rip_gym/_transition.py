@@ -391,8 +391,9 @@ def fill_coefficients(params: np.ndarray, indices: np.ndarray, coefficients: np.
 def coefficient_table(params: np.ndarray, columns: int | None = None) -> np.ndarray:
     """The table (TABLE_SIZE, ``columns``) of every row of ``params`` (see :func:`fill_coefficients`)
     in its first N columns, and zeros beyond. ``columns`` (N when None) must be at least N; the vector
-    env's table has :func:`row_length` of N columns, for which its physics took about 5 % less time at
-    N = 1024 and 8192 (``benchmarks/table_rows_ab.py``; ``docs/speed-history.md``, twenty-seventh round)."""
+    env's table has :func:`row_length` of N columns, with which its physics took 0.98x and 0.93x the
+    time of rows of N at N = 8192 and 1024 (``benchmarks/table_rows_ab.py``,
+    ``docs/table-rows-ab-*.json``)."""
     n = params.shape[0]
     columns = n if columns is None else columns
     if columns < n:

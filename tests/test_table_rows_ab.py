@@ -57,3 +57,20 @@ def test_a_short_run_steps_both_layouts_alike_and_writes_its_record(ab, tmp_path
     assert record["same_steps"] is True and record["row_length"] == tr.row_length(16)
     assert all(len(record[part][side]) == 2 for part in ab.PARTS for side in ("distinct_ns", "rows_of_n_ns"))
     assert "steps bit-equal: True" in capsys.readouterr().out
+
+
+def test_the_readme_and_history_quote_the_table_rows_records() -> None:
+    """The README's paragraph on the plant table's rows and the history's twenty-seventh round
+    quote each record's median ratio and range of both parts; both records found the steps
+    bit-equal and were written by the command they name."""
+    readme = " ".join((REPOSITORY / "README.md").read_text().split())
+    history = " ".join((REPOSITORY / "docs" / "speed-history.md").read_text().split())
+    for n in (8192, 1024):
+        name = f"table-rows-ab-{n}.json"
+        record = json.loads((REPOSITORY / "docs" / name).read_text())
+        assert record["same_steps"] and record["num_envs"] == n and f"--json docs/{name}" in record["command"]
+        for part in ("physics", "step"):
+            ratios = [a / b for a, b in zip(record[part]["distinct_ns"], record[part]["rows_of_n_ns"])]
+            figures = f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x)"
+            assert figures in readme and figures in history, (name, part, figures)
+        assert f"(docs/{name})" in readme and f"({name})" in history
