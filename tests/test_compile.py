@@ -195,14 +195,16 @@ def _rk4_columns(theta: np.ndarray, alpha: np.ndarray, omega: np.ndarray, beta: 
 
 @pytest.mark.skipif(not HOST_HAS_AVX512, reason="needs a CPU with AVX-512")
 def test_with_avx512_the_rk4_loop_runs_on_8_lanes_with_the_same_results(monkeypatch: pytest.MonkeyPatch) -> None:
+    # 512 and 256 set the width whatever the CPU; LLVM's own choice (None) depends on its tuning
+    # for the CPU: 4 lanes on the Intel hosts (Ice Lake, Rocket Lake), 8 on a Zen 5
     states = np.random.default_rng(4).uniform(-3.0, 3.0, (4, 67))
     results, registers = [], []
-    for setting in ("1", "0"):
-        monkeypatch.setenv(_compile.WIDE_VECTORS_VARIABLE, setting)
+    for bits in (512, 256, None):
+        monkeypatch.setattr(_compile, "library_vector_width", lambda features=None, bits=bits: bits)
         kernel, columns = _compile.compiled(cache=False)(_rk4_columns), states.copy()
         kernel(*columns, coefficients(), 200)
         results.append(columns.tobytes())
         assembly = kernel.inspect_asm(kernel.signatures[0])
         registers.append(set(re.findall(r"\bv?sqrtpd\s[^\n]*%([xyz])mm", assembly)))
-    assert results[0] == results[1] and np.all(np.isfinite(np.frombuffer(results[0])))
-    assert registers == [{"z"}, {"y"}]  # 8 float64 lanes, 4 with LLVM's choice
+    assert results[0] == results[1] == results[2] and np.all(np.isfinite(np.frombuffer(results[0])))
+    assert registers[:2] == [{"z"}, {"y"}] and registers[2] in ({"y"}, {"z"})  # 8 lanes, 4 lanes
