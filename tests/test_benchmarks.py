@@ -159,9 +159,9 @@ def test_arithmetic_ceiling_is_cartpoles_step_time_over_the_limit(speed) -> None
     assert speed.arithmetic_ceiling({**record, "rates": {"cartpole_vec_4": 1e7}}) is None
 
 
-@pytest.mark.parametrize("name", ["benchmarks", "benchmarks-amd"])
+@pytest.mark.parametrize("name", ["benchmarks", "benchmarks-amd", "benchmarks-icelake", "benchmarks-zen5-earlier"])
 def test_docs_benchmarks_md_is_what_the_script_writes_from_its_record(speed, name: str) -> None:  # type: ignore[no-untyped-def]
-    """docs/benchmarks.md (and the AMD EPYC host's docs/benchmarks-amd.md) is speed.py's report of
+    """docs/benchmarks.md (and the other records beside it) is speed.py's report of
     the run recorded in the JSON beside it, as written (not edited by hand, nor left behind by a
     change to the report)."""
     import json
@@ -198,7 +198,7 @@ def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-unt
 
     record = json.loads((REPOSITORY / "docs" / "benchmarks-amd.json").read_text())
     readme = " ".join((REPOSITORY / "README.md").read_text().split())
-    start = readme.index("**The same benchmark on the AMD EPYC host.**")
+    start = readme.index("**The same benchmark on the AMD EPYC Zen 3 host.**")
     paragraph = readme[start : readme.index("**", start + 50)]
     assert f"`{record['command']}`" in paragraph and f"at git {record['git']}" in paragraph
     assert f"whose CPU LLVM now names {record['machine']['llvm_cpu']} " in paragraph
@@ -209,3 +209,42 @@ def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-unt
     cartpole_rate = record["rates"][f"cartpole_vec_{limit['num_envs']}"]
     assert f"takes {1e9 / cartpole_rate:.1f} ns" in paragraph
     assert f"would run at {speed.arithmetic_ceiling(record):.2f}x CartPole's rate" in paragraph
+
+
+def _paragraph(readme: str, heading: str) -> str:
+    start = readme.index(heading)
+    return readme[start : readme.index("**", start + len(heading))]
+
+
+@pytest.mark.parametrize(
+    ("name", "heading"),
+    [("benchmarks-icelake", "**On the Intel host.**"),
+     ("benchmarks", "**Why the target at N = 8192 is met on the Zen 5 host.**")],
+)
+def test_the_readme_quotes_each_hosts_limit(speed, name: str, heading: str) -> None:  # type: ignore[no-untyped-def]
+    """The README's paragraphs on the Zen 5 run (docs/benchmarks.json) and the Intel run
+    (docs/benchmarks-icelake.json) quote the record's arithmetic limit, CartPole's step and the
+    ratio a step at the limit would reach."""
+    import json
+
+    record = json.loads((REPOSITORY / "docs" / f"{name}.json").read_text())
+    paragraph = _paragraph(" ".join((REPOSITORY / "README.md").read_text().split()), heading)
+    limit = record["limit"]
+    cartpole_ns = 1e9 / record["rates"][f"cartpole_vec_{limit['num_envs']}"]
+    assert f" {limit['limit_ns_per_step']:.1f} ns per env step" in paragraph
+    assert f" {cartpole_ns:.1f} ns per env step at N = 8192" in paragraph or f" {cartpole_ns:.1f} ns (" in paragraph
+    assert f"would run at {speed.arithmetic_ceiling(record):.2f}x CartPole's rate" in paragraph
+
+
+def test_the_readme_quotes_the_intel_record(speed) -> None:  # type: ignore[no-untyped-def]
+    """The README's paragraph on the Intel host quotes docs/benchmarks-icelake.json: its revision,
+    the CPU as LLVM names it, the env ratios with their ranges, and that N = 8192 was not met."""
+    import json
+
+    record = json.loads((REPOSITORY / "docs" / "benchmarks-icelake.json").read_text())
+    paragraph = _paragraph(" ".join((REPOSITORY / "README.md").read_text().split()), "**On the Intel host.**")
+    assert f"at git {record['git']}" in paragraph and f"names {record['machine']['llvm_cpu']} " in paragraph
+    for name in ("single", "vector_1024", "vector_8192"):
+        assert speed._ratio_cell(record, name) in paragraph, name
+    assert record["verdicts"]["vector env / CartPole vector, N = 8192"].endswith("NOT MET")
+    assert "at N = 8192, below its target;" in paragraph
