@@ -69,7 +69,7 @@ def test_the_readme_and_the_history_quote_the_records(name: str, baseline: str, 
     tree_times = times.format(min(record["tree_s"]), max(record["tree_s"]))
     if in_readme:
         readme = " ".join((REPOSITORY / "README.md").read_text().split())
-        start = readme.index("**The same benchmark on the AMD EPYC host.**")
+        start = readme.index("**The same benchmark on the AMD EPYC Zen 3 host.**")
         paragraph = readme[start : readme.index("**", start + 50)]
         assert figures in paragraph and tree_times in paragraph
         assert f"docs/{name}.json" in paragraph
