@@ -44,7 +44,7 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-test
-	$(BIN)/python benchmarks/speed.py --markdown docs/benchmarks.md
+	$(BIN)/python benchmarks/speed.py --repeats 9 --markdown docs/benchmarks.md --json docs/benchmarks.json
 	$(BIN)/python benchmarks/controllers.py
 
 clean:
