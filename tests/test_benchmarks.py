@@ -8,7 +8,7 @@ import math
 import shlex
 
 import pytest
-from conftest import REPOSITORY, load_benchmark
+from conftest import REPOSITORY, load_benchmark, readme_paragraph
 
 from rip_gym import _transition as tr
 from rip_gym.dynamics import _rk4
@@ -190,49 +190,47 @@ def test_the_readmes_speed_table_quotes_the_record(speed) -> None:  # type: igno
         assert row.endswith("**not met** |") == record["verdicts"][label.replace("`", "")].endswith("NOT MET"), row
 
 
+AMD_ZEN3_HEADING = "**The same benchmark on the AMD EPYC Zen 3 host.**"
+INTEL_HEADING = "**On the Intel host.**"
+
+
 def test_the_readme_quotes_the_amd_record(speed) -> None:  # type: ignore[no-untyped-def]
     """The README's paragraph on the AMD EPYC host's run quotes docs/benchmarks-amd.json: its
-    command and revision, the CPU as LLVM names it, the env ratios with their ranges, the limit,
-    CartPole's step and the ratio a step at the limit would reach."""
+    command and revision, the CPU as LLVM names it and the env ratios with their ranges (its limit:
+    the test below)."""
     import json
 
     record = json.loads((REPOSITORY / "docs" / "benchmarks-amd.json").read_text())
-    readme = " ".join((REPOSITORY / "README.md").read_text().split())
-    start = readme.index("**The same benchmark on the AMD EPYC Zen 3 host.**")
-    paragraph = readme[start : readme.index("**", start + 50)]
+    paragraph = readme_paragraph(AMD_ZEN3_HEADING)
     assert f"`{record['command']}`" in paragraph and f"at git {record['git']}" in paragraph
     assert f"whose CPU LLVM now names {record['machine']['llvm_cpu']} " in paragraph
     for name in ("single", "vector_1024", "vector_8192"):
         assert speed._ratio_cell(record, name) in paragraph, name
-    limit = record["limit"]
-    assert f"the arithmetic limit is {limit['limit_ns_per_step']:.1f} ns" in paragraph
-    cartpole_rate = record["rates"][f"cartpole_vec_{limit['num_envs']}"]
-    assert f"takes {1e9 / cartpole_rate:.1f} ns" in paragraph
-    assert f"would run at {speed.arithmetic_ceiling(record):.2f}x CartPole's rate" in paragraph
-
-
-def _paragraph(readme: str, heading: str) -> str:
-    start = readme.index(heading)
-    return readme[start : readme.index("**", start + len(heading))]
 
 
 @pytest.mark.parametrize(
-    ("name", "heading"),
-    [("benchmarks-icelake", "**On the Intel host.**"),
-     ("benchmarks", "**Why the target at N = 8192 is met on the Zen 5 host.**")],
+    ("name", "heading", "limit_phrase", "cartpole_phrase"),
+    [
+        ("benchmarks-amd", AMD_ZEN3_HEADING, "the arithmetic limit is {:.1f} ns", "takes {:.1f} ns"),
+        ("benchmarks-icelake", INTEL_HEADING, "the arithmetic limit is {:.1f} ns per env step",
+         "takes {:.1f} ns (the median"),
+        ("benchmarks", "**Why the target at N = 8192 is met on the Zen 5 host.**",
+         "the *arithmetic limit*, {:.1f} ns per env step", "took {:.1f} ns per env step at N = 8192"),
+    ],
 )
-def test_the_readme_quotes_each_hosts_limit(speed, name: str, heading: str) -> None:  # type: ignore[no-untyped-def]
-    """The README's paragraphs on the Zen 5 run (docs/benchmarks.json) and the Intel run
-    (docs/benchmarks-icelake.json) quote the record's arithmetic limit, CartPole's step and the
-    ratio a step at the limit would reach."""
+def test_the_readme_quotes_each_hosts_limit(  # type: ignore[no-untyped-def]
+    speed, name: str, heading: str, limit_phrase: str, cartpole_phrase: str
+) -> None:
+    """The README's paragraphs on the Zen 3 (docs/benchmarks-amd.json), Intel
+    (docs/benchmarks-icelake.json) and Zen 5 (docs/benchmarks.json) runs quote the record's
+    arithmetic limit, CartPole's step and the ratio a step at the limit would reach."""
     import json
 
     record = json.loads((REPOSITORY / "docs" / f"{name}.json").read_text())
-    paragraph = _paragraph(" ".join((REPOSITORY / "README.md").read_text().split()), heading)
+    paragraph = readme_paragraph(heading)
     limit = record["limit"]
-    cartpole_ns = 1e9 / record["rates"][f"cartpole_vec_{limit['num_envs']}"]
-    assert f" {limit['limit_ns_per_step']:.1f} ns per env step" in paragraph
-    assert f" {cartpole_ns:.1f} ns per env step at N = 8192" in paragraph or f" {cartpole_ns:.1f} ns (" in paragraph
+    assert limit_phrase.format(limit["limit_ns_per_step"]) in paragraph
+    assert cartpole_phrase.format(1e9 / record["rates"][f"cartpole_vec_{limit['num_envs']}"]) in paragraph
     assert f"would run at {speed.arithmetic_ceiling(record):.2f}x CartPole's rate" in paragraph
 
 
@@ -242,7 +240,7 @@ def test_the_readme_quotes_the_intel_record(speed) -> None:  # type: ignore[no-u
     import json
 
     record = json.loads((REPOSITORY / "docs" / "benchmarks-icelake.json").read_text())
-    paragraph = _paragraph(" ".join((REPOSITORY / "README.md").read_text().split()), "**On the Intel host.**")
+    paragraph = readme_paragraph(INTEL_HEADING)
     assert f"at git {record['git']}" in paragraph and f"names {record['machine']['llvm_cpu']} " in paragraph
     for name in ("single", "vector_1024", "vector_8192"):
         assert speed._ratio_cell(record, name) in paragraph, name

@@ -9,7 +9,7 @@ import statistics
 from pathlib import Path
 
 import pytest
-from conftest import REPOSITORY, load_benchmark
+from conftest import REPOSITORY, load_benchmark, readme_paragraph
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +68,7 @@ def test_the_readme_and_the_history_quote_the_records(name: str, baseline: str, 
     figures = f"{statistics.median(ratios):.3f}x ({min(ratios):.3f}-{max(ratios):.3f}x)"
     tree_times = times.format(min(record["tree_s"]), max(record["tree_s"]))
     if in_readme:
-        readme = " ".join((REPOSITORY / "README.md").read_text().split())
-        start = readme.index("**The same benchmark on the AMD EPYC Zen 3 host.**")
-        paragraph = readme[start : readme.index("**", start + 50)]
+        paragraph = readme_paragraph("**The same benchmark on the AMD EPYC Zen 3 host.**")
         assert figures in paragraph and tree_times in paragraph
         assert f"docs/{name}.json" in paragraph
         assert f"`{record['command']}`" in paragraph
